@@ -21,7 +21,11 @@ const MAX_STEPPED: usize = 1 << 16;
 type Vecs<T> = (Vec<T>, Vec<T>, Vec<T>);
 
 fn buffers<T: Real>(n: usize, e: usize, m: usize) -> Vecs<T> {
-    (vec![T::ZERO; n * e], vec![T::ZERO; e * m], vec![T::ZERO; m * n])
+    (
+        vec![T::ZERO; n * e],
+        vec![T::ZERO; e * m],
+        vec![T::ZERO; m * n],
+    )
 }
 
 /// Decodes `bytes` as a model of scalar `T`; on success checks what the decoder promises and
@@ -49,7 +53,10 @@ fn decode_as<T: Real>(bytes: &[u8], n: usize, e: usize, m: usize) -> bool {
         return false;
     };
     assert!(params.validate().is_ok(), "decode returned invalid params");
-    assert!(ensemble.iter().all(|v| v.is_finite()), "non-finite ensemble");
+    assert!(
+        ensemble.iter().all(|v| v.is_finite()),
+        "non-finite ensemble"
+    );
     assert_eq!(params.layout.state_len(), n);
     assert_eq!(usize::from(params.members), e);
     assert_eq!(params.layout.observed_len(), m);
@@ -88,7 +95,10 @@ fn check(bytes: &[u8]) {
     let meta = model::metadata(bytes);
     match header {
         Err(e) => assert_eq!(meta, Err(e), "metadata and read_header disagree"),
-        Ok(_) => assert!(matches!(meta, Ok(_) | Err(Error::Body)), "metadata: {meta:?}"),
+        Ok(_) => assert!(
+            matches!(meta, Ok(_) | Err(Error::Body)),
+            "metadata: {meta:?}"
+        ),
     }
     let Ok(h) = header else {
         return;

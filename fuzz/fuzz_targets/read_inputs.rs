@@ -18,7 +18,10 @@ use tandem_host::{
 fn scratch() -> &'static Path {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
-        std::env::temp_dir().join(format!("tandem-fuzz-read_inputs-{}.bin", std::process::id()))
+        std::env::temp_dir().join(format!(
+            "tandem-fuzz-read_inputs-{}.bin",
+            std::process::id()
+        ))
     })
 }
 
@@ -50,7 +53,11 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(d) = &required {
         check_demo(d, "csv Required", false);
         // Every file the strict mode accepts the lenient one accepts, with the same values.
-        assert_eq!(maybe.as_ref().ok(), Some(d), "Required Ok but MayBeEmpty differs");
+        assert_eq!(
+            maybe.as_ref().ok(),
+            Some(d),
+            "Required Ok but MayBeEmpty differs"
+        );
     }
 
     let columns: Vec<String> = ["x", "y", "z"].map(String::from).to_vec();

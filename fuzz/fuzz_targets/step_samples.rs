@@ -2,11 +2,11 @@
 //! `step_partial`, with values that include NaN, ±Inf, subnormals, ±1e38 and f32::MAX.
 //!
 //! Checked after every call:
-//! * an `Ok` output has a finite phase, phase variance and phase velocity, and a finite fused
-//!   mean and variance (variance ≥ 0);
+//! * an `Ok` output has a finite phase, phase variance and phase velocity, and a finite fused mean
+//!   and variance (variance ≥ 0);
 //! * the ensemble is finite after every call, `Ok` or `Err`;
-//! * `SampleLength` / `NonFinite` errors leave the ensemble bit for bit untouched, and a
-//!   non-finite present value always gives `NonFinite`.
+//! * `SampleLength` / `NonFinite` errors leave the ensemble bit for bit untouched, and a non-finite
+//!   present value always gives `NonFinite`.
 //!
 //! Input format: byte 0 picks the filter (see [`build`]); then a list of operations, each an
 //! opcode byte followed by its operands. A value is a tag byte and, for some tags, more bytes
@@ -78,8 +78,11 @@ fn build(which: u8) -> F {
         // The board's model: ur5 layout, N 158, E 45, M 3, LMO order 2, diagonal fusion.
         0 => {
             let (n, e, m) = (158, 45, 3);
-            Filter::from_model(MODEL, (vec![0.0; n * e], vec![0.0; e * m], vec![0.0; m * n]))
-                .expect("board/assets/model.tdm decodes")
+            Filter::from_model(
+                MODEL,
+                (vec![0.0; n * e], vec![0.0; e * m], vec![0.0; m * n]),
+            )
+            .expect("board/assets/model.tdm decodes")
         }
         // lib.rs's doc example: one observed dof, one joint, no LMO.
         1 => small(
@@ -280,7 +283,10 @@ fuzz_target!(|data: &[u8]| {
         let after = filter.ensemble();
         match &result {
             Ok(out) => {
-                assert!(!expect_nonfinite && !wrong_len, "{what}: Ok for a bad sample");
+                assert!(
+                    !expect_nonfinite && !wrong_len,
+                    "{what}: Ok for a bad sample"
+                );
                 if what == "step(None)" {
                     assert_eq!(out.status, Status::Missing);
                 }
@@ -288,11 +294,17 @@ fuzz_target!(|data: &[u8]| {
             }
             Err(Error::SampleLength { .. }) => {
                 assert!(wrong_len, "{what}: SampleLength for a sample of length M");
-                assert!(same_bits(&before, after), "{what}: SampleLength changed the state");
+                assert!(
+                    same_bits(&before, after),
+                    "{what}: SampleLength changed the state"
+                );
             }
             Err(Error::NonFinite { .. }) => {
                 assert!(expect_nonfinite, "{what}: NonFinite for a finite sample");
-                assert!(same_bits(&before, after), "{what}: NonFinite changed the state");
+                assert!(
+                    same_bits(&before, after),
+                    "{what}: NonFinite changed the state"
+                );
             }
             Err(e) => {
                 assert!(!wrong_len, "{what}: {e:?} instead of SampleLength");

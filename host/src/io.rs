@@ -193,11 +193,14 @@ pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
         )));
     }
     let data = &bytes[start + header_len..];
-    if data.len() != rows * cols * width {
+    let needed = rows
+        .checked_mul(cols)
+        .and_then(|n| n.checked_mul(width))
+        .ok_or_else(|| npy_err(&format!("shape ({rows}, {cols}) is too large")))?;
+    if data.len() != needed {
         return Err(npy_err(&format!(
-            "{} data bytes, shape needs {}",
-            data.len(),
-            rows * cols * width
+            "{} data bytes, shape needs {needed}",
+            data.len()
         )));
     }
     let value = |i: usize| -> f64 {
