@@ -106,3 +106,18 @@ impl fmt::Display for Error {
 }
 
 impl core::error::Error for Error {}
+
+impl Error {
+    /// `Ok` when `found` is `expected`, else [`Error::Dimension`] for `what`.
+    pub(crate) fn check_dim(what: u8, expected: usize, found: usize) -> Result<(), Error> {
+        if expected == found {
+            Ok(())
+        } else {
+            Err(Error::Dimension {
+                what,
+                expected: expected as u32,
+                found: found as u32,
+            })
+        }
+    }
+}

@@ -63,12 +63,12 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         );
         check_parts(&buffers.parts(), n, e, m)?;
         if let Some((bn, be, bm)) = buffers.dims() {
-            check_dim(b'N', bn, n)?;
-            check_dim(b'E', be, e)?;
-            check_dim(b'M', bm, m)?;
+            Error::check_dim(b'N', bn, n)?;
+            Error::check_dim(b'E', be, e)?;
+            Error::check_dim(b'M', bm, m)?;
         }
         // Beyond `LIMIT` every update would be refused as an overflow: say so at load instead.
-        if !buffers.ensemble().iter().all(|v| v.abs() < T::LIMIT) {
+        if !buffers.ensemble().iter().all(|&v| T::within_limit(v)) {
             return Err(Error::Parameter);
         }
         let mut observed = Vec::new();
@@ -426,7 +426,12 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             return Err(Error::Overflow);
         }
 
-        // X ← X + K ν (eq. 29).
+        // X ← X + K ν (eq. 29), then δ and δ̇ back into the ranges the predict keeps them in:
+        // a motion carried on past the demonstrations' end would otherwise pull δ above 1.
+        let (vmin, vmax) = (
+            self.params.phase_velocity_min,
+            self.params.phase_velocity_max,
+        );
         for (x, nu) in ensemble
             .chunks_exact_mut(n)
             .zip(innovations.chunks_exact(m))
@@ -436,12 +441,16 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(gains) {
                     *xi = *xi + *v0 * g0 + *v1 * g1 + *v2 * g2;
                 }
-                continue;
-            }
-            for (row, &v) in gain.chunks_exact(n).zip(nu) {
-                if v != T::ZERO {
-                    axpy(x, v, row);
+            } else {
+                for (row, &v) in gain.chunks_exact(n).zip(nu) {
+                    if v != T::ZERO {
+                        axpy(x, v, row);
+                    }
                 }
+            }
+            if let [phase, velocity, ..] = x {
+                *phase = phase.clamp_to(T::ZERO, T::ONE);
+                *velocity = velocity.clamp_to(vmin, vmax);
             }
         }
         let status = if mask == full_mask(m) {
@@ -737,20 +746,8 @@ fn sample_length(expected: usize, found: usize) -> Error {
     }
 }
 
-fn check_dim(what: u8, expected: usize, found: usize) -> Result<(), Error> {
-    if expected == found {
-        Ok(())
-    } else {
-        Err(Error::Dimension {
-            what,
-            expected: expected as u32,
-            found: found as u32,
-        })
-    }
-}
-
 fn check_parts<T>(parts: &Parts<'_, T>, n: usize, e: usize, m: usize) -> Result<(), Error> {
-    check_dim(b'E', parts.ensemble.len(), e * n)?;
-    check_dim(b'S', parts.innovations.len(), e * m)?;
-    check_dim(b'S', parts.gain.len(), m * n)
+    Error::check_dim(b'E', parts.ensemble.len(), e * n)?;
+    Error::check_dim(b'S', parts.innovations.len(), e * m)?;
+    Error::check_dim(b'S', parts.gain.len(), m * n)
 }

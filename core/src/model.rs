@@ -101,7 +101,7 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
 /// Those of [`read_header`]; [`Error::Scalar`] when the file's scalar is not `T`;
 /// [`Error::Body`] for a malformed body; [`Error::Dimension`] when the header, the layout and
 /// `ensemble` disagree; [`Error::Layout`] or [`Error::Parameter`] from [`Params::validate`]
-/// or for a non-finite ensemble value.
+/// or for an ensemble value that is not finite or not below [`Real::LIMIT`] in magnitude.
 pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Error> {
     let header = read_header(bytes)?;
     if header.scalar != T::TAG {
@@ -123,17 +123,7 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
     }
     params.validate()?;
     let (n, e, m) = (header.n as usize, header.e as usize, header.m as usize);
-    let dim = |what, expected: usize, found: usize| {
-        if expected == found {
-            Ok(())
-        } else {
-            Err(Error::Dimension {
-                what,
-                expected: expected as u32,
-                found: found as u32,
-            })
-        }
-    };
+    let dim = Error::check_dim;
     dim(b'N', params.layout.state_len(), n)?;
     dim(b'M', params.layout.observed_len(), m)?;
     dim(b'E', usize::from(params.members), e)?;
@@ -149,7 +139,8 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
         .ok_or(Error::Body)?;
     for (v, chunk) in ensemble.iter_mut().zip(data.chunks_exact(T::BYTES)) {
         *v = T::from_le(chunk).ok_or(Error::Body)?;
-        if !v.is_finite() {
+        // What `Filter::new` would refuse is refused here, at load.
+        if !T::within_limit(*v) {
             return Err(Error::Parameter);
         }
     }

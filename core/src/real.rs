@@ -41,6 +41,11 @@ pub trait Real:
     /// (64·LIMIT)²·16·LIMIT²·E must stay finite. 1e6 (f32) is far beyond any weight in metres
     /// or radians.
     const LIMIT: Self;
+    /// Whether `v` is finite and below [`Real::LIMIT`] in magnitude: what a state entry must
+    /// be (NaN is not).
+    fn within_limit(v: Self) -> bool {
+        v.abs() < Self::LIMIT
+    }
     /// The scalar tag written in a model file: 4 for `f32`, 8 for `f64`.
     const TAG: u8;
     /// Size in bytes.

@@ -667,3 +667,48 @@ fn an_observation_far_outside_the_ensemble_is_gated_as_an_outlier() {
     assert_eq!(oc.status, Status::Accepted);
     assert_eq!(oc.nis.to_bits(), oa.nis.to_bits());
 }
+
+// ---------------------------------------------------------------------------------------------
+// Phase running past the end of the demonstrations
+
+#[test]
+fn phase_and_velocity_stay_in_range_when_the_motion_runs_past_the_demonstrations() {
+    let settings = tracking_settings();
+    let (params, ensemble) = family_model(2, &settings);
+    let (vmin, vmax) = (params.phase_velocity_min, params.phase_velocity_max);
+    let mut f = filter(params, ensemble);
+    let ys = replay(
+        Demo {
+            len: 150,
+            variation: 0.3,
+        },
+        7,
+    );
+    let (last, before) = (ys[ys.len() - 1], ys[ys.len() - 2]);
+    // The demo, then its last motion carried on well past the end.
+    let extra = (1..=60).map(|k| {
+        let k = k as f64;
+        [
+            last[0] + k * (last[0] - before[0]),
+            last[1] + k * (last[1] - before[1]),
+        ]
+    });
+    for y in ys.iter().copied().chain(extra) {
+        f.predict();
+        f.update(&y).unwrap();
+        for x in f.members() {
+            assert!(
+                (0.0..=1.0).contains(&x[PHASE]),
+                "a member's phase is {}",
+                x[PHASE]
+            );
+            assert!(
+                (vmin..=vmax).contains(&x[PHASE_VELOCITY]),
+                "a member's phase velocity is {} outside [{vmin}, {vmax}]",
+                x[PHASE_VELOCITY]
+            );
+        }
+        let out = f.estimate(Status::Accepted, 0.0);
+        assert!(out.phase <= 1.0 && out.phase.is_finite());
+    }
+}

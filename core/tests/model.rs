@@ -266,6 +266,13 @@ fn each_header_check_gives_its_own_error() {
     b[first_value..first_value + 4].copy_from_slice(&f32::NAN.to_le_bytes());
     reseal(&mut b);
     assert_eq!(decode(&b, &mut scratch), Err(Error::Parameter));
+    // Finite but beyond `Real::LIMIT`: `Filter::new` would refuse it, so decoding does too.
+    for v in [<f32 as Real>::LIMIT, -2.0 * <f32 as Real>::LIMIT, f32::MAX] {
+        let mut b = good.clone();
+        b[first_value..first_value + 4].copy_from_slice(&v.to_le_bytes());
+        reseal(&mut b);
+        assert_eq!(decode(&b, &mut scratch), Err(Error::Parameter), "{v}");
+    }
 }
 
 #[test]
