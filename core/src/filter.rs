@@ -310,11 +310,15 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         }
         // S = HA HAᵀ/(E−1) + R; a missing dof's row and column become the identity's, so its
         // gain column is zero.
-        let mut spread = T::ZERO;
+        // Collapse: on every present dof the members' predictions differ by no more than the
+        // rounding of their mean (identical members do not give exactly zero deviations).
+        let mut collapsed = true;
         let r = &self.params.measurement_variance;
+        let rounding = T::from_usize(4) * T::EPSILON;
         for (i, row) in s.iter_mut().enumerate().take(m) {
-            if let Some(diag) = row.get(i) {
-                spread += *diag;
+            if let (Some(diag), Some(&mu)) = (row.get(i), mean.get(i)) {
+                let floor = rounding * mu;
+                collapsed &= !present(i) || *diag <= floor * floor * T::from_usize(e);
             }
             for (j, v) in row.iter_mut().enumerate().take(m) {
                 *v = if !present(i) || !present(j) {
@@ -330,7 +334,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 };
             }
         }
-        if !(spread > T::ZERO) {
+        if collapsed {
             return Err(Error::Collapsed);
         }
         if !cholesky_in_place(&mut s, m) {

@@ -41,6 +41,8 @@ pub trait Real:
     /// (64·LIMIT)²·16·LIMIT²·E must stay finite. 1e6 (f32) is far beyond any weight in metres
     /// or radians.
     const LIMIT: Self;
+    /// Machine epsilon: the gap between 1 and the next larger value.
+    const EPSILON: Self;
     /// Whether `v` is finite and below [`Real::LIMIT`] in magnitude: what a state entry must
     /// be (NaN is not).
     fn within_limit(v: Self) -> bool {
@@ -118,6 +120,7 @@ impl Real for f32 {
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;
     const LIMIT: Self = 1.0e6;
+    const EPSILON: Self = f32::EPSILON;
     const TAG: u8 = 4;
     const BYTES: usize = 4;
     #[inline]
@@ -188,6 +191,7 @@ impl Real for f64 {
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;
     const LIMIT: Self = 1.0e60;
+    const EPSILON: Self = f64::EPSILON;
     const TAG: u8 = 8;
     const BYTES: usize = 8;
     #[inline]

@@ -96,3 +96,32 @@ fn observations_far_outside_the_demos_never_give_nan() {
     let (commands, _) = replay(&config, &data.train, &rows);
     assert!(commands.iter().flatten().all(|v| v.is_finite()));
 }
+
+#[test]
+fn demos_constant_in_a_dof_train_and_replay_finitely() {
+    let mut data = datasets::generate_sized("ur5", 4, 12).unwrap();
+    let config = Config::built_in("ur5").unwrap();
+    // One observed column and one task column never move, in every demo and in the test.
+    let observed = config.observed_columns();
+    let demo = &data.train[0];
+    let still = [
+        demo.column_index(&observed[2]).unwrap(),
+        demo.column_index(&config.spaces[1].columns[0]).unwrap(),
+    ];
+    for demo in data.train.iter_mut().chain(data.test.iter_mut()) {
+        for row in &mut demo.samples {
+            for &c in &still {
+                row[c] = 0.25;
+            }
+        }
+    }
+    let rows = infer::observed_rows(&data.test[0], &observed, Path::new("t")).unwrap();
+    let (commands, statuses) = replay(&config, &data.train, &rows);
+    assert!(commands.iter().flatten().all(|v| v.is_finite()));
+    let accepted = statuses.iter().filter(|&&s| s == Status::Accepted).count();
+    assert!(
+        accepted > rows.len() / 2,
+        "{accepted} of {} accepted",
+        rows.len()
+    );
+}
