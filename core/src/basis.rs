@@ -37,6 +37,18 @@ impl<T: Real> Basis<T> {
         }
     }
 
+    /// The same basis in another scalar (width and centres rounded to it).
+    pub fn cast<U: Real>(&self) -> Basis<U> {
+        let c = |v: T| U::from_f64(v.to_f64());
+        Basis {
+            count: self.count,
+            width: c(self.width),
+            start: c(self.start),
+            end: c(self.end),
+            normalized: self.normalized,
+        }
+    }
+
     /// Checks the count and the width.
     ///
     /// # Errors

@@ -66,6 +66,23 @@ pub struct Layout<T> {
 }
 
 impl<T: Real> Layout<T> {
+    /// The same layout in another scalar (basis widths and centres rounded to it).
+    pub fn cast<U: Real>(&self) -> Layout<U> {
+        let mut spaces = Vec::new();
+        for s in &self.spaces {
+            // As many spaces as `self` holds: the push cannot fail.
+            let _ = spaces.push(Space {
+                role: s.role,
+                dofs: s.dofs,
+                basis: s.basis.cast(),
+            });
+        }
+        Layout {
+            spaces,
+            lmo_order: self.lmo_order,
+        }
+    }
+
     /// Checks every count, width and role.
     ///
     /// # Errors

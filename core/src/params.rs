@@ -51,6 +51,31 @@ pub struct Params<T> {
 }
 
 impl<T: Real> Params<T> {
+    /// The same parameters in another scalar, every value rounded to it.
+    pub fn cast<U: Real>(&self) -> Params<U> {
+        let c = |v: T| U::from_f64(v.to_f64());
+        let mut measurement_variance = Vec::new();
+        for &r in &self.measurement_variance {
+            // As many entries as `self` holds: the push cannot fail.
+            let _ = measurement_variance.push(c(r));
+        }
+        Params {
+            layout: self.layout.cast(),
+            members: self.members,
+            measurement_variance,
+            noise: Noise {
+                phase: c(self.noise.phase),
+                phase_velocity: c(self.noise.phase_velocity),
+                lmo: c(self.noise.lmo),
+            },
+            phase_velocity_min: c(self.phase_velocity_min),
+            phase_velocity_max: c(self.phase_velocity_max),
+            gate: self.gate.map(c),
+            fusion: self.fusion,
+            seed: self.seed,
+        }
+    }
+
     /// Checks the layout and every parameter.
     ///
     /// # Errors

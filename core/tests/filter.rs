@@ -353,11 +353,7 @@ fn family_model_long() -> (tandem_core::Params<f64>, Vec<f64>) {
 
 fn scalar_run<T: tandem_core::Real, R: rand_core::RngCore>(rng: R) -> Vec<Vec<f64>> {
     let (params, ensemble) = family_model_long();
-    let mut f = filter_with(
-        common::cast_params::<T>(&params),
-        common::cast::<T>(&ensemble),
-        rng,
-    );
+    let mut f = filter_with(params.cast::<T>(), common::cast::<T>(&ensemble), rng);
     let test = Demo {
         len: 500,
         variation: 0.5,
@@ -400,7 +396,7 @@ fn f32_and_f64_agree_over_a_long_replay() {
 /// The increments of one update from the same state, in another scalar.
 fn one_update<T: tandem_core::Real>(params: &tandem_core::Params<f64>, x: &[f64]) -> Vec<f64> {
     let mut f = filter_with(
-        common::cast_params::<T>(params),
+        params.cast::<T>(),
         common::cast::<T>(x),
         SharedDraws::seed(9),
     );

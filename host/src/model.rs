@@ -4,7 +4,7 @@ use crate::{io::write_atomic, Config, Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tandem_core::{model, Basis, Filter, Layout, Noise, Params, Pcg32, Real, Role, Space};
+use tandem_core::{model, Filter, Layout, Params, Pcg32, Real, Role};
 
 /// What training produces. Only `params` and `ensemble` (and the names in the metadata) go
 /// into the model file; the rest serves the baselines, reports and summaries.
@@ -88,49 +88,6 @@ impl Metadata {
     }
 }
 
-/// Converts parameters between scalar types (f64 → f32 rounds to nearest).
-pub fn cast_params<S: Real, T: Real>(p: &Params<S>) -> Params<T> {
-    let c = |v: S| T::from_f64(v.to_f64());
-    let mut spaces = heapless::Vec::new();
-    for s in &p.layout.spaces {
-        let b = &s.basis;
-        let basis = Basis {
-            count: b.count,
-            width: c(b.width),
-            start: c(b.start),
-            end: c(b.end),
-            normalized: b.normalized,
-        };
-        let _ = spaces.push(Space {
-            role: s.role,
-            dofs: s.dofs,
-            basis,
-        });
-    }
-    let mut r = heapless::Vec::new();
-    for &v in &p.measurement_variance {
-        let _ = r.push(c(v));
-    }
-    Params {
-        layout: Layout {
-            spaces,
-            lmo_order: p.layout.lmo_order,
-        },
-        members: p.members,
-        measurement_variance: r,
-        noise: Noise {
-            phase: c(p.noise.phase),
-            phase_velocity: c(p.noise.phase_velocity),
-            lmo: c(p.noise.lmo),
-        },
-        phase_velocity_min: c(p.phase_velocity_min),
-        phase_velocity_max: c(p.phase_velocity_max),
-        gate: p.gate.map(c),
-        fusion: p.fusion,
-        seed: p.seed,
-    }
-}
-
 impl Model {
     /// State length N.
     pub fn n(&self) -> usize {
@@ -152,7 +109,7 @@ impl Model {
     /// # Errors
     /// [`Error::Training`] when core refuses to encode the parameters.
     pub fn to_bytes<T: Real>(&self) -> Result<Vec<u8>> {
-        let params: Params<T> = cast_params(&self.params);
+        let params: Params<T> = self.params.cast();
         let ensemble: Vec<T> = self.ensemble.iter().map(|&v| T::from_f64(v)).collect();
         let meta = serde_json::to_vec(&Metadata::of(&self.config))
             .map_err(|e| Error::Training(e.to_string()))?;
@@ -191,7 +148,7 @@ impl Model {
     /// # Errors
     /// [`Error::Training`] when core refuses the parameters.
     pub fn filter<T: Real>(&self) -> Result<HostFilter<T>> {
-        let params: Params<T> = cast_params(&self.params);
+        let params: Params<T> = self.params.cast();
         let ensemble: Vec<T> = self.ensemble.iter().map(|&v| T::from_f64(v)).collect();
         let (n, e, m) = (self.n(), self.e(), self.m());
         Filter::new(

@@ -427,49 +427,9 @@ pub fn replay(demo: Demo, seed: u64) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// Parameters in another scalar.
-pub fn cast_params<T: Real>(p: &Params<f64>) -> Params<T> {
-    let c = T::from_f64;
-    Params {
-        layout: cast_layout(&p.layout),
-        members: p.members,
-        measurement_variance: p.measurement_variance.iter().map(|&r| c(r)).collect(),
-        noise: Noise {
-            phase: c(p.noise.phase),
-            phase_velocity: c(p.noise.phase_velocity),
-            lmo: c(p.noise.lmo),
-        },
-        phase_velocity_min: c(p.phase_velocity_min),
-        phase_velocity_max: c(p.phase_velocity_max),
-        gate: p.gate.map(c),
-        fusion: p.fusion,
-        seed: p.seed,
-    }
-}
-
 /// An f64 ensemble in another scalar.
 pub fn cast<T: Real>(values: &[f64]) -> Vec<T> {
     values.iter().map(|&v| T::from_f64(v)).collect()
-}
-
-/// A layout in another scalar (the basis widths and centres rounded).
-pub fn cast_layout<T: Real>(l: &Layout<f64>) -> Layout<T> {
-    let spaces: Vec<Space<T>> = l
-        .spaces
-        .iter()
-        .map(|s| Space {
-            role: s.role,
-            dofs: s.dofs,
-            basis: Basis {
-                count: s.basis.count,
-                width: T::from_f64(s.basis.width),
-                start: T::from_f64(s.basis.start),
-                end: T::from_f64(s.basis.end),
-                normalized: s.basis.normalized,
-            },
-        })
-        .collect();
-    layout(&spaces, l.lmo_order)
 }
 
 /// The bits of every value, for exact comparisons (`==` on floats conflates ±0 and fails NaN).
