@@ -77,13 +77,10 @@ fn demo(seed: u64, index: usize) -> Demo {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::datasets::{generate, generate_sized};
-
-    fn bits(d: &[Demo]) -> Vec<u64> {
-        d.iter()
-            .flat_map(|d| d.samples.iter().flatten().map(|v| v.to_bits()))
-            .collect()
-    }
+    use crate::datasets::{
+        checks::{assert_deterministic, assert_well_formed},
+        generate, generate_sized,
+    };
 
     #[test]
     fn full_set_has_the_papers_size_and_columns() {
@@ -95,23 +92,13 @@ mod tests {
             lens.iter().max().unwrap() - lens.iter().min().unwrap() > 50,
             "lengths vary"
         );
-        for d in data.train.iter().chain(&data.test) {
-            assert_eq!(d.columns, COLUMNS);
-            assert!(d
-                .samples
-                .iter()
-                .all(|r| r.len() == 3 && r.iter().all(|v| v.is_finite())));
-        }
+        assert_well_formed(&data.train, &COLUMNS, LENGTH.0..=LENGTH.1);
+        assert_well_formed(&data.test, &COLUMNS, LENGTH.0..=LENGTH.1);
     }
 
     #[test]
     fn same_seed_same_bits_other_seed_other_data() {
-        let a = generate_sized("handwriting", 11, 6).unwrap();
-        let b = generate_sized("handwriting", 11, 6).unwrap();
-        let c = generate_sized("handwriting", 12, 6).unwrap();
-        assert_eq!(bits(&a.train), bits(&b.train));
-        assert_eq!(bits(&a.test), bits(&b.test));
-        assert_ne!(a.train, c.train);
+        assert_deterministic("handwriting", 11, 6);
     }
 
     #[test]

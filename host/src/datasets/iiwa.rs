@@ -305,6 +305,7 @@ fn demo(seed: u64, index: usize) -> Demo {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::datasets::checks::assert_well_formed;
     use crate::{
         datasets::{generate_sized, Dataset},
         kinematics::{pose_error, DlsConfig},
@@ -337,19 +338,8 @@ mod tests {
         let data = small();
         assert_eq!((data.train.len(), data.test.len()), (1, 1));
         assert_eq!(data.rate_hz, RATE_HZ);
-        for d in data.train.iter().chain(&data.test) {
-            assert_eq!(d.columns, COLUMNS);
-            assert!(
-                (105..=157).contains(&d.len()),
-                "{} has {} samples",
-                d.name,
-                d.len()
-            );
-            assert!(d
-                .samples
-                .iter()
-                .all(|r| r.len() == 16 && r.iter().all(|v| v.is_finite())));
-        }
+        assert_well_formed(&data.train, &COLUMNS, 105..=157);
+        assert_well_formed(&data.test, &COLUMNS, 105..=157);
     }
 
     #[test]

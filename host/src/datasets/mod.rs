@@ -160,6 +160,48 @@ fn demo(dataset: &str, index: usize, columns: &[&str], samples: Vec<Vec<f64>>) -
     }
 }
 
+/// Checks the generators' tests share.
+#[cfg(test)]
+pub(crate) mod checks {
+    use super::{generate_sized, Demo};
+    use std::ops::RangeInclusive;
+
+    /// Every value's bits, demo after demo.
+    pub fn bits(demos: &[Demo]) -> Vec<u64> {
+        demos
+            .iter()
+            .flat_map(|d| d.samples.iter().flatten().map(|v| v.to_bits()))
+            .collect()
+    }
+
+    /// Each demo has `columns`, a length in `lengths`, and finite rows as long as `columns`.
+    pub fn assert_well_formed(demos: &[Demo], columns: &[&str], lengths: RangeInclusive<usize>) {
+        for d in demos {
+            assert_eq!(d.columns, columns);
+            assert!(
+                lengths.contains(&d.len()),
+                "{} has {} samples",
+                d.name,
+                d.len()
+            );
+            assert!(d
+                .samples
+                .iter()
+                .all(|r| r.len() == columns.len() && r.iter().all(|v| v.is_finite())));
+        }
+    }
+
+    /// The same seed gives the same bits; another seed other data.
+    pub fn assert_deterministic(name: &str, seed: u64, count: usize) {
+        let a = generate_sized(name, seed, count).unwrap();
+        let b = generate_sized(name, seed, count).unwrap();
+        let c = generate_sized(name, seed + 1, count).unwrap();
+        assert_eq!(bits(&a.train), bits(&b.train));
+        assert_eq!(bits(&a.test), bits(&b.test));
+        assert_ne!(a.train, c.train);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -277,13 +277,10 @@ fn demo(seed: u64, index: usize) -> Demo {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::datasets::generate_sized;
-
-    fn bits(d: &[Demo]) -> Vec<u64> {
-        d.iter()
-            .flat_map(|d| d.samples.iter().flatten().map(|v| v.to_bits()))
-            .collect()
-    }
+    use crate::datasets::{
+        checks::{assert_deterministic, assert_well_formed},
+        generate_sized,
+    };
 
     /// FK of the joint columns against the ee columns, metres.
     const FK_TOLERANCE: f64 = 1e-9;
@@ -326,33 +323,14 @@ mod tests {
         let data = generate_sized("ur5", 2023, 4).unwrap();
         assert_eq!((data.train.len(), data.test.len()), (3, 1));
         assert_eq!(data.rate_hz, RATE_HZ);
-        for d in data.train.iter().chain(&data.test) {
-            assert_eq!(d.columns, COLUMNS);
-            let (lo, hi) = (
-                sample_count(DURATION.0, RATE_HZ),
-                sample_count(DURATION.1, RATE_HZ),
-            );
-            assert!(
-                (lo..=hi).contains(&d.len()),
-                "{} has {} samples",
-                d.name,
-                d.len()
-            );
-            assert!(d
-                .samples
-                .iter()
-                .all(|r| r.len() == 12 && r.iter().all(|v| v.is_finite())));
-        }
+        let lengths = sample_count(DURATION.0, RATE_HZ)..=sample_count(DURATION.1, RATE_HZ);
+        assert_well_formed(&data.train, &COLUMNS, lengths.clone());
+        assert_well_formed(&data.test, &COLUMNS, lengths);
     }
 
     #[test]
     fn same_seed_same_bits_other_seed_other_data() {
-        let a = generate_sized("ur5", 5, 2).unwrap();
-        let b = generate_sized("ur5", 5, 2).unwrap();
-        let c = generate_sized("ur5", 6, 2).unwrap();
-        assert_eq!(bits(&a.train), bits(&b.train));
-        assert_eq!(bits(&a.test), bits(&b.test));
-        assert_ne!(a.train, c.train);
+        assert_deterministic("ur5", 5, 2);
     }
 
     #[test]
