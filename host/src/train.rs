@@ -240,7 +240,8 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
 
     let (mean, cov) = mean_and_covariance(&states);
     let e = config.ensemble.unwrap_or(demos.len()).max(2);
-    let ensemble = initial_ensemble(&states, &mean, &cov, e, config.seed)?;
+    let mut ensemble = initial_ensemble(&states, &mean, &cov, e, config.seed)?;
+    start_one_step_early(&mut ensemble, &layout);
 
     let velocities: Vec<f64> = lengths.iter().map(|&t| 1.0 / (t - 1) as f64).collect();
     let v_mean = velocities.iter().sum::<f64>() / velocities.len() as f64;
@@ -278,6 +279,23 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     })
 }
 
+/// Puts every member one step before its demo's first sample: δ = −δ̇ and ℓ stepped back by
+/// δ̇ (exact: ℓ holds a polynomial's Taylor terms). The filter predicts before it updates, so
+/// the first sample (phase 0) then meets the members at δ = 0; starting them at δ = 0 put it at
+/// δ = δ̇ instead, a lead of one sample that the members (all at the same phase) could only
+/// explain by moving their weights.
+fn start_one_step_early(ensemble: &mut [f64], layout: &Layout<f64>) {
+    let n = layout.state_len();
+    let (term, order) = (layout.lmo_term_len(), usize::from(layout.lmo_order));
+    for x in ensemble.chunks_exact_mut(n.max(1)) {
+        let velocity = x[tandem_core::PHASE_VELOCITY];
+        x[tandem_core::PHASE] -= velocity;
+        if order > 0 {
+            tandem_core::taylor_step(layout.lmo_mut(x), term, order, -velocity);
+        }
+    }
+}
+
 fn mean_and_covariance(states: &[Vec<f64>]) -> (Vec<f64>, DMatrix<f64>) {
     let n = states.first().map_or(0, Vec::len);
     let d = states.len().max(1) as f64;
@@ -295,7 +313,8 @@ fn mean_and_covariance(states: &[Vec<f64>]) -> (Vec<f64>, DMatrix<f64>) {
 
 /// Algorithm 1, step 1: one member per demo; with more demos than E, E of them evenly spaced
 /// over the (sorted) demo list; with fewer, the rest drawn from N(μ, Σ) of the demos' states
-/// with the config's seed (phase 0, phase velocity kept positive).
+/// with the config's seed (phase 0, phase velocity kept positive; `start_one_step_early` then
+/// moves them one predict back).
 fn initial_ensemble(
     states: &[Vec<f64>],
     mean: &[f64],

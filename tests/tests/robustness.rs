@@ -21,6 +21,14 @@ fn replay(
     )
 }
 
+/// The largest absolute difference between two runs of commands.
+fn largest_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn gated_filter_rides_out_tracker_jumps() {
     let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 20).unwrap();
@@ -50,16 +58,7 @@ fn gated_filter_rides_out_tracker_jumps() {
         outliers >= injected * 9 / 10,
         "{outliers} outliers of {injected} jumps"
     );
-    let deviation = commands
-        .iter()
-        .zip(&reference)
-        .map(|(a, b)| {
-            a.iter()
-                .zip(b)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max)
-        })
-        .fold(0.0, f64::max);
+    let deviation = largest_difference(&commands, &reference);
     // Stated bound: within 1e-6 rad of the replay without the jumped samples (measured: 0).
     assert!(deviation < 1e-6, "largest deviation {deviation} rad");
 
@@ -67,16 +66,7 @@ fn gated_filter_rides_out_tracker_jumps() {
     config.filter.gate = 0.0;
     let (ungated, _) = replay(&config, &data.train, &jumpy);
     let (reference, _) = replay(&config, &data.train, &dropped);
-    let ungated_dev = ungated
-        .iter()
-        .zip(&reference)
-        .map(|(a, b)| {
-            a.iter()
-                .zip(b)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max)
-        })
-        .fold(0.0, f64::max);
+    let ungated_dev = largest_difference(&ungated, &reference);
     assert!(
         ungated_dev > 0.01,
         "the jumps should move an ungated filter: {ungated_dev}"
