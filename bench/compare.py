@@ -280,6 +280,9 @@ class NumpyEnKF:
         if not (np.isfinite(gain_max) and gain_max * np.abs(nu).max() * lay.m < self.limit):
             raise StepError("overflow")
         x += nu @ kt
+        # δ and δ̇ back into their ranges, as after the predict (tandem clamps after both).
+        np.minimum(np.maximum(x[:, 0], self.zero, out=x[:, 0]), self.one, out=x[:, 0])
+        np.minimum(np.maximum(x[:, 1], self.vmin, out=x[:, 1]), self.vmax, out=x[:, 1])
         return kt, nis
 
     def estimate(self, x):
