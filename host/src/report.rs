@@ -89,6 +89,54 @@ fn line_chart(
     Ok(svg)
 }
 
+/// A bar chart of named values, written as SVG text.
+fn bar_chart(title: &str, y_label: &str, bars: &[(String, f64)]) -> Result<String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 360)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let top = bars
+            .iter()
+            .map(|(_, v)| *v)
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max)
+            .max(1e-9)
+            * 1.1;
+        let names: Vec<String> = bars.iter().map(|(n, _)| n.clone()).collect();
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..bars.len().max(1) as f64, 0.0..top)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(bars.len().max(1) * 2 + 1)
+            .x_label_formatter(&|x| {
+                let i = x.floor() as usize;
+                if (x - x.floor() - 0.5).abs() < 0.25 {
+                    names.get(i).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc(y_label)
+            .draw()
+            .map_err(plot_err)?;
+        chart
+            .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
+                let colour = COLOURS[i % COLOURS.len()];
+                let x = i as f64;
+                Rectangle::new([(x + 0.15, 0.0), (x + 0.85, *v)], colour.filled())
+            }))
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(svg)
+}
+
 /// Writes `report.md` and its SVG figures into `dir` (created if missing); returns the path of
 /// the Markdown file.
 ///
@@ -126,58 +174,58 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::Pa
     .collect();
     if let Some(demo) = &eval.first_test {
         let t = demo.len().max(2) as f64 - 1.0;
-        // The first dof of the command space: truth and every method.
-        let command_truth = eval
-            .traces
-            .get("fusion")
-            .or_else(|| eval.traces.get("enkf"))
-            .map(|tr| !tr.joint.is_empty())
-            .unwrap_or(false);
-        let mut series = Vec::new();
-        let truth_col = if command_truth { "joint" } else { "task" };
-        if let Some((_, tr)) = eval.traces.iter().next() {
-            let _ = tr;
-        }
-        for m in &focus {
-            let tr = &eval.traces[*m];
-            let values = if command_truth { &tr.joint } else { &tr.task };
-            if let Some(first) = values.first() {
-                if !first.is_empty() {
-                    series.push((
-                        m.to_string(),
-                        values
-                            .iter()
-                            .enumerate()
-                            .map(|(k, v)| (k as f64 / t, v[0]))
-                            .collect(),
-                    ));
-                }
+        let over_time = |values: &[f64]| -> Vec<(f64, f64)> {
+            values
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (k as f64 / t, *v))
+                .collect()
+        };
+        // What the robot sees: every observed column of the demo.
+        if let Some(config) = &eval.config {
+            let observed: Vec<(String, Vec<(f64, f64)>)> = config
+                .observed_columns()
+                .iter()
+                .filter_map(|c| Some((c.clone(), over_time(&demo.column(c)?))))
+                .collect();
+            if !observed.is_empty() {
+                figure(
+                    "observed.svg",
+                    "The observed partner (first test demo), every observed column",
+                    line_chart("observed", "fraction of the demo", "value", &observed)?,
+                )?;
             }
         }
-        if let Some(truth) = crate::eval::first_truth(eval, command_truth) {
-            series.insert(
-                0,
-                (
-                    "truth".to_string(),
-                    truth
-                        .iter()
-                        .enumerate()
-                        .map(|(k, v)| (k as f64 / t, v))
-                        .map(|(x, v)| (x, *v))
-                        .collect(),
-                ),
-            );
+        // Per inferred space, its first dof: truth and every method that estimates it.
+        for (joint, name, file) in [
+            (false, "task", "task.svg"),
+            (true, "joint", "trajectory.svg"),
+        ] {
+            let mut series = Vec::new();
+            if let Some(truth) = crate::eval::first_truth(eval, joint) {
+                series.push(("truth".to_string(), over_time(&truth)));
+            } else {
+                continue;
+            }
+            for m in &focus {
+                let tr = &eval.traces[*m];
+                let values = if joint { &tr.joint } else { &tr.task };
+                if values.first().is_some_and(|v| !v.is_empty()) {
+                    let first: Vec<f64> = values.iter().map(|v| v[0]).collect();
+                    series.push((m.to_string(), over_time(&first)));
+                }
+            }
+            figure(
+                file,
+                &format!("First {name} dof of the first test demo: truth and each method"),
+                line_chart(
+                    &format!("{name} space, first dof"),
+                    "fraction of the demo",
+                    "value",
+                    &series,
+                )?,
+            )?;
         }
-        figure(
-            "trajectory.svg",
-            &format!("First {truth_col} dof of the first test demo: truth and each method"),
-            line_chart(
-                "command, first dof",
-                "fraction of the demo",
-                "value",
-                &series,
-            )?,
-        )?;
 
         let mut phase = Vec::new();
         for m in focus.iter().filter(|m| !eval.traces[**m].phase.is_empty()) {
@@ -261,11 +309,17 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::Pa
         .filter_map(|(m, f)| f.step_us.map(|t| format!("| {m} | {t:.2} |")))
         .collect();
     if !timing.is_empty() {
-        let _ = writeln!(
-            md,
-            "## Time per step (median, this machine)\n\n| method | µs |\n|---|---|\n{}\n",
-            timing.join("\n")
-        );
+        let bars: Vec<(String, f64)> = eval
+            .methods
+            .iter()
+            .filter_map(|(m, f)| Some((m.clone(), f.step_us?)))
+            .collect();
+        figure(
+            "time.svg",
+            "Time per step of each method (median, this machine; paper Fig. 9 and Table 5)",
+            bar_chart("time per step", "µs", &bars)?,
+        )?;
+        let _ = writeln!(md, "| method | µs |\n|---|---|\n{}\n", timing.join("\n"));
     }
     let path = dir.join("report.md");
     write_atomic(&path, md.as_bytes())?;

@@ -177,7 +177,19 @@ fn demo_runs_at_reduced_size_and_writes_the_report() {
         "{text}"
     );
     let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
-    assert!(report.contains("![") && dir.path().join("phase.svg").exists());
+    for figure in [
+        "observed.svg",
+        "task.svg",
+        "trajectory.svg",
+        "phase.svg",
+        "error-by-fraction.svg",
+        "lmo-order.svg",
+        "time.svg",
+    ] {
+        assert!(report.contains(&format!("]({figure})")), "{figure} not linked");
+        let svg = std::fs::read_to_string(dir.path().join(figure)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{figure}");
+    }
 }
 
 #[test]
