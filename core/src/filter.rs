@@ -419,9 +419,9 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 }
             }
         }
-        let gain_max = gain.iter().fold(T::ZERO, |acc, g| acc.max_of(g.abs()));
+        let gain_max = max_abs(gain);
         let bound = gain_max * largest * T::from_usize(m);
-        let state_max = ensemble.iter().fold(T::ZERO, |acc, x| acc.max_of(x.abs()));
+        let state_max = max_abs(ensemble);
         if !(gain_max.is_finite() && bound + state_max < T::LIMIT) {
             return Err(Error::Overflow);
         }
@@ -712,6 +712,33 @@ fn three_rows_mut<T>(buf: &mut [T], n: usize) -> Option<[&mut [T]; 3]> {
     (r2.len() == n).then_some([r0, r1, r2])
 }
 
+/// The largest |v| (0 for none; NaN entries are passed over). A maximum is exact, so eight
+/// independent running maxima give the bits one chain of compares would: the host vectorises
+/// them, where the single chain took a quarter of a `ur5` step. Written out by hand because the
+/// board's `opt-level = "s"` unrolls nothing and would keep an array of lanes in memory.
+fn max_abs<T: Real>(values: &[T]) -> T {
+    let mut l = [T::ZERO; 8];
+    let chunks = values.chunks_exact(8);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        if let &[a, b, c, d, e, f, g, h] = chunk {
+            let [l0, l1, l2, l3, l4, l5, l6, l7] = l;
+            l = [
+                l0.max_of(a.abs()),
+                l1.max_of(b.abs()),
+                l2.max_of(c.abs()),
+                l3.max_of(d.abs()),
+                l4.max_of(e.abs()),
+                l5.max_of(f.abs()),
+                l6.max_of(g.abs()),
+                l7.max_of(h.abs()),
+            ];
+        }
+    }
+    let tail = rest.iter().fold(T::ZERO, |acc, &v| acc.max_of(v.abs()));
+    l.iter().fold(tail, |acc, &v| acc.max_of(v))
+}
+
 #[inline]
 fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     a.iter().zip(b).fold(T::ZERO, |acc, (&x, &y)| acc + x * y)
@@ -750,4 +777,26 @@ fn check_parts<T>(parts: &Parts<'_, T>, n: usize, e: usize, m: usize) -> Result<
     Error::check_dim(b'E', parts.ensemble.len(), e * n)?;
     Error::check_dim(b'S', parts.innovations.len(), e * m)?;
     Error::check_dim(b'S', parts.gain.len(), m * n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn max_abs_gives_the_bits_of_one_running_maximum() {
+        let values: [f32; 21] = core::array::from_fn(|i| {
+            let v = (i as f32 * 0.37 - 3.1) * if i % 3 == 0 { -1.0 } else { 1.0 };
+            if i == 11 {
+                f32::NAN
+            } else {
+                v
+            }
+        });
+        for len in 0..=values.len() {
+            let v = &values[..len];
+            let one = v.iter().fold(0.0f32, |acc, x| acc.max_of(x.abs()));
+            assert_eq!(max_abs(v).to_bits(), one.to_bits(), "len {len}");
+        }
+    }
 }
