@@ -353,26 +353,47 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         // first member: uncentred, the leftover Σ_j HA_j · x̄ put relative errors of 1e-3 into
         // an f32 gain.
         gain.fill(T::ZERO);
-        let first = ensemble.get(..n).unwrap_or(&[]);
-        for (x, h) in ensemble.chunks_exact(n).zip(innovations.chunks_exact(m)) {
-            if let (Some([r0, r1, r2]), [a0, a1, a2]) = (three_rows_mut(gain, n), h) {
-                // Three observed dofs (ur5, iiwa): one pass over the state instead of three,
-                // the same additions in the same order per entry.
-                let (a0, a1, a2) = (*a0 * inv_e1, *a1 * inv_e1, *a2 * inv_e1);
-                let rows = r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut());
-                for (((c0, c1), c2), (&xi, &ci)) in rows.zip(x.iter().zip(first)) {
-                    let d = xi - ci;
-                    *c0 += a0 * d;
-                    *c1 += a1 * d;
-                    *c2 += a2 * d;
+        let (first, _) = ensemble.split_at_checked(n).unwrap_or((&[], &[]));
+        let mut members = ensemble.chunks_exact(n).zip(innovations.chunks_exact(m));
+        let scaled = |h: &[T]| match *h {
+            [a0, a1, a2] => [a0 * inv_e1, a1 * inv_e1, a2 * inv_e1],
+            _ => [T::ZERO; 3],
+        };
+        if let (3, Some(rows)) = (m, three_rows_mut(gain, n)) {
+            // Three observed dofs (ur5, iiwa): one pass over the state for two members at a
+            // time, the same additions in the same order per entry as one pass per member and
+            // row. An odd last member is paired with itself at zero weight: the accumulators
+            // start at +0 and so are never −0, and adding ±0 to them changes no bit.
+            let [r0, r1, r2] = rows;
+            loop {
+                match (members.next(), members.next()) {
+                    (Some((xa, ha)), Some((xb, hb))) => cross3(
+                        &mut *r0,
+                        &mut *r1,
+                        &mut *r2,
+                        first,
+                        (xa, scaled(ha)),
+                        (xb, scaled(hb)),
+                    ),
+                    (Some((xa, ha)), None) => cross3(
+                        &mut *r0,
+                        &mut *r1,
+                        &mut *r2,
+                        first,
+                        (xa, scaled(ha)),
+                        (xa, [T::ZERO; 3]),
+                    ),
+                    _ => break,
                 }
-                continue;
             }
-            for (row, &a) in gain.chunks_exact_mut(n).zip(h) {
-                if a != T::ZERO {
-                    let a = a * inv_e1;
-                    for ((r, &xi), &ci) in row.iter_mut().zip(x).zip(first) {
-                        *r += a * (xi - ci);
+        } else {
+            for (x, h) in members {
+                for (row, &a) in gain.chunks_exact_mut(n).zip(h) {
+                    if a != T::ZERO {
+                        let a = a * inv_e1;
+                        for ((r, &xi), &ci) in row.iter_mut().zip(x).zip(first) {
+                            *r += a * (xi - ci);
+                        }
                     }
                 }
             }
@@ -432,25 +453,43 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             self.params.phase_velocity_min,
             self.params.phase_velocity_max,
         );
-        for (x, nu) in ensemble
+        let clamp = |x: &mut [T]| {
+            if let [phase, velocity, ..] = x {
+                *phase = phase.clamp_to(T::ZERO, T::ONE);
+                *velocity = velocity.clamp_to(vmin, vmax);
+            }
+        };
+        let mut members = ensemble
             .chunks_exact_mut(n)
-            .zip(innovations.chunks_exact(m))
-        {
-            if let (Some([k0, k1, k2]), [v0, v1, v2]) = (three_rows(gain, n), nu) {
-                let gains = k0.iter().zip(k1).zip(k2);
-                for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(gains) {
-                    *xi = *xi + *v0 * g0 + *v1 * g1 + *v2 * g2;
+            .zip(innovations.chunks_exact(m));
+        if let (3, Some(k)) = (m, three_rows(gain, n)) {
+            // Two members a pass, as for the cross-covariance; each entry as one member alone.
+            let nu = |v: &[T]| match *v {
+                [v0, v1, v2] => [v0, v1, v2],
+                _ => [T::ZERO; 3],
+            };
+            loop {
+                match (members.next(), members.next()) {
+                    (Some((xa, va)), Some((xb, vb))) => {
+                        gain3_pair(k, xa, nu(va), xb, nu(vb));
+                        clamp(xa);
+                        clamp(xb);
+                    }
+                    (Some((xa, va)), None) => {
+                        gain3(k, xa, nu(va));
+                        clamp(xa);
+                    }
+                    _ => break,
                 }
-            } else {
+            }
+        } else {
+            for (x, nu) in members {
                 for (row, &v) in gain.chunks_exact(n).zip(nu) {
                     if v != T::ZERO {
                         axpy(x, v, row);
                     }
                 }
-            }
-            if let [phase, velocity, ..] = x {
-                *phase = phase.clamp_to(T::ZERO, T::ONE);
-                *velocity = velocity.clamp_to(vmin, vmax);
+                clamp(x);
             }
         }
         let status = if mask == full_mask(m) {
@@ -710,6 +749,51 @@ fn three_rows_mut<T>(buf: &mut [T], n: usize) -> Option<[&mut [T]; 3]> {
     let (r0, rest) = buf.split_at_mut_checked(n)?;
     let (r1, r2) = rest.split_at_mut_checked(n)?;
     (r2.len() == n).then_some([r0, r1, r2])
+}
+
+/// Cᵀ += a·(x_a − c) + b·(x_b − c) on the three rows of Cᵀ: two members' terms added to each
+/// entry in member order.
+#[inline]
+fn cross3<T: Real>(
+    r0: &mut [T],
+    r1: &mut [T],
+    r2: &mut [T],
+    c: &[T],
+    (xa, a): (&[T], [T; 3]),
+    (xb, b): (&[T], [T; 3]),
+) {
+    let rows = r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut());
+    let xs = c.iter().zip(xa).zip(xb);
+    for (((c0, c1), c2), ((&ci, &ya), &yb)) in rows.zip(xs) {
+        let (da, db) = (ya - ci, yb - ci);
+        *c0 = *c0 + a[0] * da + b[0] * db;
+        *c1 = *c1 + a[1] * da + b[1] * db;
+        *c2 = *c2 + a[2] * da + b[2] * db;
+    }
+}
+
+/// One entry of X + K ν for three observed dofs, the terms added in dof order.
+#[inline(always)]
+fn gain3_entry<T: Real>(x: T, v: &[T; 3], g0: T, g1: T, g2: T) -> T {
+    x + v[0] * g0 + v[1] * g1 + v[2] * g2
+}
+
+/// x ← x + K ν for one member and three observed dofs (eq. 29).
+#[inline]
+fn gain3<T: Real>([k0, k1, k2]: [&[T]; 3], x: &mut [T], v: [T; 3]) {
+    for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(k0.iter().zip(k1).zip(k2)) {
+        *xi = gain3_entry(*xi, &v, g0, g1, g2);
+    }
+}
+
+/// [`gain3`] for two members in one pass over K.
+#[inline]
+fn gain3_pair<T: Real>([k0, k1, k2]: [&[T]; 3], xa: &mut [T], a: [T; 3], xb: &mut [T], b: [T; 3]) {
+    let xs = xa.iter_mut().zip(xb.iter_mut());
+    for ((ya, yb), ((&g0, &g1), &g2)) in xs.zip(k0.iter().zip(k1).zip(k2)) {
+        *ya = gain3_entry(*ya, &a, g0, g1, g2);
+        *yb = gain3_entry(*yb, &b, g0, g1, g2);
+    }
 }
 
 /// The largest |v| (0 for none; NaN entries are passed over). A maximum is exact, so eight
