@@ -352,42 +352,10 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         // from centred (δ near 0.5 with a spread of 0.005, say), so X is taken relative to the
         // first member: uncentred, the leftover Σ_j HA_j · x̄ put relative errors of 1e-3 into
         // an f32 gain.
-        gain.fill(T::ZERO);
-        let (first, _) = ensemble.split_at_checked(n).unwrap_or((&[], &[]));
-        let mut members = ensemble.chunks_exact(n).zip(innovations.chunks_exact(m));
-        let scaled = |h: &[T]| match *h {
-            [a0, a1, a2] => [a0 * inv_e1, a1 * inv_e1, a2 * inv_e1],
-            _ => [T::ZERO; 3],
-        };
-        if let (3, Some(rows)) = (m, three_rows_mut(gain, n)) {
-            // Three observed dofs (ur5, iiwa): one pass over the state for two members at a
-            // time, the same additions in the same order per entry as one pass per member and
-            // row. An odd last member is paired with itself at zero weight: the accumulators
-            // start at +0 and so are never −0, and adding ±0 to them changes no bit.
-            let [r0, r1, r2] = rows;
-            loop {
-                match (members.next(), members.next()) {
-                    (Some((xa, ha)), Some((xb, hb))) => cross3(
-                        &mut *r0,
-                        &mut *r1,
-                        &mut *r2,
-                        first,
-                        (xa, scaled(ha)),
-                        (xb, scaled(hb)),
-                    ),
-                    (Some((xa, ha)), None) => cross3(
-                        &mut *r0,
-                        &mut *r1,
-                        &mut *r2,
-                        first,
-                        (xa, scaled(ha)),
-                        (xa, [T::ZERO; 3]),
-                    ),
-                    _ => break,
-                }
-            }
-        } else {
-            for (x, h) in members {
+        if !(m == 3 && cross_covariance3(gain, ensemble, innovations, n, inv_e1)) {
+            gain.fill(T::ZERO);
+            let (first, _) = ensemble.split_at_checked(n).unwrap_or((&[], &[]));
+            for (x, h) in ensemble.chunks_exact(n).zip(innovations.chunks_exact(m)) {
                 for (row, &a) in gain.chunks_exact_mut(n).zip(h) {
                     if a != T::ZERO {
                         let a = a * inv_e1;
@@ -453,43 +421,22 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             self.params.phase_velocity_min,
             self.params.phase_velocity_max,
         );
-        let clamp = |x: &mut [T]| {
-            if let [phase, velocity, ..] = x {
-                *phase = phase.clamp_to(T::ZERO, T::ONE);
-                *velocity = velocity.clamp_to(vmin, vmax);
-            }
-        };
-        let mut members = ensemble
-            .chunks_exact_mut(n)
-            .zip(innovations.chunks_exact(m));
-        if let (3, Some(k)) = (m, three_rows(gain, n)) {
-            // Two members a pass, as for the cross-covariance; each entry as one member alone.
-            let nu = |v: &[T]| match *v {
-                [v0, v1, v2] => [v0, v1, v2],
-                _ => [T::ZERO; 3],
-            };
-            loop {
-                match (members.next(), members.next()) {
-                    (Some((xa, va)), Some((xb, vb))) => {
-                        gain3_pair(k, xa, nu(va), xb, nu(vb));
-                        clamp(xa);
-                        clamp(xb);
-                    }
-                    (Some((xa, va)), None) => {
-                        gain3(k, xa, nu(va));
-                        clamp(xa);
-                    }
-                    _ => break,
-                }
-            }
-        } else {
-            for (x, nu) in members {
+        if !(m == 3 && add_gain3(ensemble, gain, innovations, n)) {
+            for (x, nu) in ensemble
+                .chunks_exact_mut(n)
+                .zip(innovations.chunks_exact(m))
+            {
                 for (row, &v) in gain.chunks_exact(n).zip(nu) {
                     if v != T::ZERO {
                         axpy(x, v, row);
                     }
                 }
-                clamp(x);
+            }
+        }
+        for x in ensemble.chunks_exact_mut(n) {
+            if let [phase, velocity, ..] = x {
+                *phase = phase.clamp_to(T::ZERO, T::ONE);
+                *velocity = velocity.clamp_to(vmin, vmax);
             }
         }
         let status = if mask == full_mask(m) {
@@ -751,49 +698,142 @@ fn three_rows_mut<T>(buf: &mut [T], n: usize) -> Option<[&mut [T]; 3]> {
     (r2.len() == n).then_some([r0, r1, r2])
 }
 
-/// Cᵀ += a·(x_a − c) + b·(x_b − c) on the three rows of Cᵀ: two members' terms added to each
-/// entry in member order.
-#[inline]
-fn cross3<T: Real>(
-    r0: &mut [T],
-    r1: &mut [T],
-    r2: &mut [T],
-    c: &[T],
-    (xa, a): (&[T], [T; 3]),
-    (xb, b): (&[T], [T; 3]),
-) {
-    let rows = r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut());
-    let xs = c.iter().zip(xa).zip(xb);
-    for (((c0, c1), c2), ((&ci, &ya), &yb)) in rows.zip(xs) {
-        let (da, db) = (ya - ci, yb - ci);
-        *c0 = *c0 + a[0] * da + b[0] * db;
-        *c1 = *c1 + a[1] * da + b[1] * db;
-        *c2 = *c2 + a[2] * da + b[2] * db;
-    }
-}
+/// Lanes of the blocked X += K ν pass: eight state entries, their 24 gains in registers (the
+/// board's VFP has 32).
+const LANES: usize = 8;
 
-/// One entry of X + K ν for three observed dofs, the terms added in dof order.
+/// `LANES` consecutive entries of `x` from `at` (zeros when fewer are left).
 #[inline(always)]
-fn gain3_entry<T: Real>(x: T, v: &[T; 3], g0: T, g1: T, g2: T) -> T {
-    x + v[0] * g0 + v[1] * g1 + v[2] * g2
-}
-
-/// x ← x + K ν for one member and three observed dofs (eq. 29).
-#[inline]
-fn gain3<T: Real>([k0, k1, k2]: [&[T]; 3], x: &mut [T], v: [T; 3]) {
-    for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(k0.iter().zip(k1).zip(k2)) {
-        *xi = gain3_entry(*xi, &v, g0, g1, g2);
+fn lanes<T: Real>(x: &[T], at: usize) -> [T; LANES] {
+    match x.get(at..) {
+        Some(&[a, b, c, d, e, f, g, h, ..]) => [a, b, c, d, e, f, g, h],
+        _ => [T::ZERO; LANES],
     }
 }
 
-/// [`gain3`] for two members in one pass over K.
-#[inline]
-fn gain3_pair<T: Real>([k0, k1, k2]: [&[T]; 3], xa: &mut [T], a: [T; 3], xb: &mut [T], b: [T; 3]) {
-    let xs = xa.iter_mut().zip(xb.iter_mut());
-    for ((ya, yb), ((&g0, &g1), &g2)) in xs.zip(k0.iter().zip(k1).zip(k2)) {
-        *ya = gain3_entry(*ya, &a, g0, g1, g2);
-        *yb = gain3_entry(*yb, &b, g0, g1, g2);
+/// x + a·g, entry by entry.
+#[inline(always)]
+fn madd<T: Real>(x: [T; LANES], a: T, g: [T; LANES]) -> [T; LANES] {
+    let [x0, x1, x2, x3, x4, x5, x6, x7] = x;
+    [
+        x0 + a * g[0],
+        x1 + a * g[1],
+        x2 + a * g[2],
+        x3 + a * g[3],
+        x4 + a * g[4],
+        x5 + a * g[5],
+        x6 + a * g[6],
+        x7 + a * g[7],
+    ]
+}
+
+/// Writes `v` into `x` from `at` (nothing when fewer than `LANES` entries are left).
+#[inline(always)]
+fn put<T: Real>(x: &mut [T], at: usize, v: [T; LANES]) {
+    if let Some([a, b, c, d, e, f, g, h, ..]) = x.get_mut(at..) {
+        (*a, *b, *c, *d) = (v[0], v[1], v[2], v[3]);
+        (*e, *f, *g, *h) = (v[4], v[5], v[6], v[7]);
     }
+}
+
+/// Cᵀ = HA (X − x_1)ᵀ/(E−1) for three observed dofs (ur5, iiwa) into the three rows of
+/// `gain`; `false` (nothing written) when N < 4 or the buffers do not fit.
+///
+/// Four state entries at a time (twelve sums: eight entries would spill the board's registers),
+/// the members inner: the running sums stay in registers and each is still the sum over the
+/// members in order, the bits of one pass per member. The last block overlaps the one before
+/// when 4 does not divide N: it recomputes the same sums.
+fn cross_covariance3<T: Real>(
+    gain: &mut [T],
+    ensemble: &[T],
+    ha: &[T],
+    n: usize,
+    inv_e1: T,
+) -> bool {
+    let (Some(first), Some([r0, r1, r2])) = (ensemble.get(..n), three_rows_mut(gain, n)) else {
+        return false;
+    };
+    if n < 4 {
+        return false;
+    }
+    let quad = |x: &[T], at: usize| match x.get(at..) {
+        Some(&[a, b, c, d, ..]) => [a, b, c, d],
+        _ => [T::ZERO; 4],
+    };
+    let put = |x: &mut [T], at: usize, v: [T; 4]| {
+        if let Some([a, b, c, d, ..]) = x.get_mut(at..) {
+            (*a, *b, *c, *d) = (v[0], v[1], v[2], v[3]);
+        }
+    };
+    let mut i = 0;
+    while i < n {
+        let at = i.min(n - 4);
+        let f = quad(first, at);
+        let (mut c0, mut c1, mut c2) = ([T::ZERO; 4], [T::ZERO; 4], [T::ZERO; 4]);
+        for (x, h) in ensemble.chunks_exact(n).zip(ha.chunks_exact(3)) {
+            let &[h0, h1, h2] = h else {
+                continue;
+            };
+            let q = quad(x, at);
+            let d = [q[0] - f[0], q[1] - f[1], q[2] - f[2], q[3] - f[3]];
+            let madd = |c: [T; 4], a: T| {
+                [
+                    c[0] + a * d[0],
+                    c[1] + a * d[1],
+                    c[2] + a * d[2],
+                    c[3] + a * d[3],
+                ]
+            };
+            c0 = madd(c0, h0 * inv_e1);
+            c1 = madd(c1, h1 * inv_e1);
+            c2 = madd(c2, h2 * inv_e1);
+        }
+        put(r0, at, c0);
+        put(r1, at, c1);
+        put(r2, at, c2);
+        i += 4;
+    }
+    true
+}
+
+/// X ← X + K ν (eq. 29) for three observed dofs, `LANES` entries of K at a time in registers
+/// and the members inner; each entry gets its three terms in dof order, as one member alone
+/// would. `false` (nothing changed) when N < `LANES` or the buffers do not fit.
+fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> bool {
+    let Some([k0, k1, k2]) = three_rows(gain, n) else {
+        return false;
+    };
+    if n < LANES {
+        return false;
+    }
+    let blocks = n / LANES * LANES;
+    let mut at = 0;
+    while at < blocks {
+        let (g0, g1, g2) = (lanes(k0, at), lanes(k1, at), lanes(k2, at));
+        for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
+            let &[v0, v1, v2] = v else {
+                continue;
+            };
+            let y = madd(madd(madd(lanes(x, at), v0, g0), v1, g1), v2, g2);
+            put(x, at, y);
+        }
+        at += LANES;
+    }
+    let tails = (
+        k0.get(blocks..).unwrap_or(&[]),
+        k1.get(blocks..).unwrap_or(&[]),
+        k2.get(blocks..).unwrap_or(&[]),
+    );
+    for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
+        let (&[v0, v1, v2], Some(x)) = (v, x.get_mut(blocks..)) else {
+            continue;
+        };
+        let gains = tails.0.iter().zip(tails.1).zip(tails.2);
+        for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(gains) {
+            *xi = *xi + v0 * g0 + v1 * g1 + v2 * g2;
+        }
+    }
+    true
 }
 
 /// The largest |v| (0 for none; NaN entries are passed over). A maximum is exact, so eight
