@@ -356,27 +356,16 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         // from centred (δ near 0.5 with a spread of 0.005, say), so X is taken relative to the
         // first member: uncentred, the leftover Σ_j HA_j · x̄ put relative errors of 1e-3 into
         // an f32 gain.
-        gain.fill(T::ZERO);
-        let first = ensemble.get(..n).unwrap_or(&[]);
-        for (x, h) in ensemble.chunks_exact(n).zip(innovations.chunks_exact(m)) {
-            if let (Some([r0, r1, r2]), [a0, a1, a2]) = (three_rows_mut(gain, n), h) {
-                // Three observed dofs (ur5, iiwa): one pass over the state instead of three,
-                // the same additions in the same order per entry.
-                let (a0, a1, a2) = (*a0 * inv_e1, *a1 * inv_e1, *a2 * inv_e1);
-                let rows = r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut());
-                for (((c0, c1), c2), (&xi, &ci)) in rows.zip(x.iter().zip(first)) {
-                    let d = xi - ci;
-                    *c0 += a0 * d;
-                    *c1 += a1 * d;
-                    *c2 += a2 * d;
-                }
-                continue;
-            }
-            for (row, &a) in gain.chunks_exact_mut(n).zip(h) {
-                if a != T::ZERO {
-                    let a = a * inv_e1;
-                    for ((r, &xi), &ci) in row.iter_mut().zip(x).zip(first) {
-                        *r += a * (xi - ci);
+        if !(m == 3 && cross_covariance3(gain, ensemble, innovations, n, inv_e1)) {
+            gain.fill(T::ZERO);
+            let (first, _) = ensemble.split_at_checked(n).unwrap_or((&[], &[]));
+            for (x, h) in ensemble.chunks_exact(n).zip(innovations.chunks_exact(m)) {
+                for (row, &a) in gain.chunks_exact_mut(n).zip(h) {
+                    if a != T::ZERO {
+                        let a = a * inv_e1;
+                        for ((r, &xi), &ci) in row.iter_mut().zip(x).zip(first) {
+                            *r += a * (xi - ci);
+                        }
                     }
                 }
             }
@@ -423,9 +412,9 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 }
             }
         }
-        let gain_max = gain.iter().fold(T::ZERO, |acc, g| acc.max_of(g.abs()));
+        let gain_max = max_abs(gain);
         let bound = gain_max * largest * T::from_usize(m);
-        let state_max = ensemble.iter().fold(T::ZERO, |acc, x| acc.max_of(x.abs()));
+        let state_max = max_abs(ensemble);
         if !(gain_max.is_finite() && bound + state_max < T::LIMIT) {
             return Err(Error::Overflow);
         }
@@ -436,22 +425,19 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             self.params.phase_velocity_min,
             self.params.phase_velocity_max,
         );
-        for (x, nu) in ensemble
-            .chunks_exact_mut(n)
-            .zip(innovations.chunks_exact(m))
-        {
-            if let (Some([k0, k1, k2]), [v0, v1, v2]) = (three_rows(gain, n), nu) {
-                let gains = k0.iter().zip(k1).zip(k2);
-                for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(gains) {
-                    *xi = *xi + *v0 * g0 + *v1 * g1 + *v2 * g2;
-                }
-            } else {
+        if !(m == 3 && add_gain3(ensemble, gain, innovations, n)) {
+            for (x, nu) in ensemble
+                .chunks_exact_mut(n)
+                .zip(innovations.chunks_exact(m))
+            {
                 for (row, &v) in gain.chunks_exact(n).zip(nu) {
                     if v != T::ZERO {
                         axpy(x, v, row);
                     }
                 }
             }
+        }
+        for x in ensemble.chunks_exact_mut(n) {
             if let [phase, velocity, ..] = x {
                 *phase = phase.clamp_to(T::ZERO, T::ONE);
                 *velocity = velocity.clamp_to(vmin, vmax);
@@ -716,6 +702,171 @@ fn three_rows_mut<T>(buf: &mut [T], n: usize) -> Option<[&mut [T]; 3]> {
     (r2.len() == n).then_some([r0, r1, r2])
 }
 
+/// Lanes of the blocked X += K ν pass: eight state entries, their 24 gains in registers (the
+/// board's VFP has 32).
+const LANES: usize = 8;
+
+/// `LANES` consecutive entries of `x` from `at` (zeros when fewer are left).
+#[inline(always)]
+fn lanes<T: Real>(x: &[T], at: usize) -> [T; LANES] {
+    match x.get(at..) {
+        Some(&[a, b, c, d, e, f, g, h, ..]) => [a, b, c, d, e, f, g, h],
+        _ => [T::ZERO; LANES],
+    }
+}
+
+/// x + a·g, entry by entry.
+#[inline(always)]
+fn madd<T: Real>(x: [T; LANES], a: T, g: [T; LANES]) -> [T; LANES] {
+    let [x0, x1, x2, x3, x4, x5, x6, x7] = x;
+    [
+        x0 + a * g[0],
+        x1 + a * g[1],
+        x2 + a * g[2],
+        x3 + a * g[3],
+        x4 + a * g[4],
+        x5 + a * g[5],
+        x6 + a * g[6],
+        x7 + a * g[7],
+    ]
+}
+
+/// Writes `v` into `x` from `at` (nothing when fewer than `LANES` entries are left).
+#[inline(always)]
+fn put<T: Real>(x: &mut [T], at: usize, v: [T; LANES]) {
+    if let Some([a, b, c, d, e, f, g, h, ..]) = x.get_mut(at..) {
+        (*a, *b, *c, *d) = (v[0], v[1], v[2], v[3]);
+        (*e, *f, *g, *h) = (v[4], v[5], v[6], v[7]);
+    }
+}
+
+/// Cᵀ = HA (X − x_1)ᵀ/(E−1) for three observed dofs (ur5, iiwa) into the three rows of
+/// `gain`; `false` (nothing written) when N < 4 or the buffers do not fit.
+///
+/// Four state entries at a time (twelve sums: eight entries would spill the board's registers),
+/// the members inner: the running sums stay in registers and each is still the sum over the
+/// members in order, the bits of one pass per member. The last block overlaps the one before
+/// when 4 does not divide N: it recomputes the same sums.
+fn cross_covariance3<T: Real>(
+    gain: &mut [T],
+    ensemble: &[T],
+    ha: &[T],
+    n: usize,
+    inv_e1: T,
+) -> bool {
+    let (Some(first), Some([r0, r1, r2])) = (ensemble.get(..n), three_rows_mut(gain, n)) else {
+        return false;
+    };
+    if n < 4 {
+        return false;
+    }
+    let quad = |x: &[T], at: usize| match x.get(at..) {
+        Some(&[a, b, c, d, ..]) => [a, b, c, d],
+        _ => [T::ZERO; 4],
+    };
+    let put = |x: &mut [T], at: usize, v: [T; 4]| {
+        if let Some([a, b, c, d, ..]) = x.get_mut(at..) {
+            (*a, *b, *c, *d) = (v[0], v[1], v[2], v[3]);
+        }
+    };
+    let mut i = 0;
+    while i < n {
+        let at = i.min(n - 4);
+        let f = quad(first, at);
+        let (mut c0, mut c1, mut c2) = ([T::ZERO; 4], [T::ZERO; 4], [T::ZERO; 4]);
+        for (x, h) in ensemble.chunks_exact(n).zip(ha.chunks_exact(3)) {
+            let &[h0, h1, h2] = h else {
+                continue;
+            };
+            let q = quad(x, at);
+            let d = [q[0] - f[0], q[1] - f[1], q[2] - f[2], q[3] - f[3]];
+            let madd = |c: [T; 4], a: T| {
+                [
+                    c[0] + a * d[0],
+                    c[1] + a * d[1],
+                    c[2] + a * d[2],
+                    c[3] + a * d[3],
+                ]
+            };
+            c0 = madd(c0, h0 * inv_e1);
+            c1 = madd(c1, h1 * inv_e1);
+            c2 = madd(c2, h2 * inv_e1);
+        }
+        put(r0, at, c0);
+        put(r1, at, c1);
+        put(r2, at, c2);
+        i += 4;
+    }
+    true
+}
+
+/// X ← X + K ν (eq. 29) for three observed dofs, `LANES` entries of K at a time in registers
+/// and the members inner; each entry gets its three terms in dof order, as one member alone
+/// would. `false` (nothing changed) when N < `LANES` or the buffers do not fit.
+fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> bool {
+    let Some([k0, k1, k2]) = three_rows(gain, n) else {
+        return false;
+    };
+    if n < LANES {
+        return false;
+    }
+    let blocks = n / LANES * LANES;
+    let mut at = 0;
+    while at < blocks {
+        let (g0, g1, g2) = (lanes(k0, at), lanes(k1, at), lanes(k2, at));
+        for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
+            let &[v0, v1, v2] = v else {
+                continue;
+            };
+            let y = madd(madd(madd(lanes(x, at), v0, g0), v1, g1), v2, g2);
+            put(x, at, y);
+        }
+        at += LANES;
+    }
+    let tails = (
+        k0.get(blocks..).unwrap_or(&[]),
+        k1.get(blocks..).unwrap_or(&[]),
+        k2.get(blocks..).unwrap_or(&[]),
+    );
+    for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
+        let (&[v0, v1, v2], Some(x)) = (v, x.get_mut(blocks..)) else {
+            continue;
+        };
+        let gains = tails.0.iter().zip(tails.1).zip(tails.2);
+        for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(gains) {
+            *xi = *xi + v0 * g0 + v1 * g1 + v2 * g2;
+        }
+    }
+    true
+}
+
+/// The largest |v| (0 for none; NaN entries are passed over). A maximum is exact, so eight
+/// independent running maxima give the bits one chain of compares would: the host vectorises
+/// them, where the single chain took a quarter of a `ur5` step. Written out by hand because the
+/// board's `opt-level = "s"` unrolls nothing and would keep an array of lanes in memory.
+fn max_abs<T: Real>(values: &[T]) -> T {
+    let mut l = [T::ZERO; 8];
+    let chunks = values.chunks_exact(8);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        if let &[a, b, c, d, e, f, g, h] = chunk {
+            let [l0, l1, l2, l3, l4, l5, l6, l7] = l;
+            l = [
+                l0.max_of(a.abs()),
+                l1.max_of(b.abs()),
+                l2.max_of(c.abs()),
+                l3.max_of(d.abs()),
+                l4.max_of(e.abs()),
+                l5.max_of(f.abs()),
+                l6.max_of(g.abs()),
+                l7.max_of(h.abs()),
+            ];
+        }
+    }
+    let tail = rest.iter().fold(T::ZERO, |acc, &v| acc.max_of(v.abs()));
+    l.iter().fold(tail, |acc, &v| acc.max_of(v))
+}
+
 #[inline]
 fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     a.iter().zip(b).fold(T::ZERO, |acc, (&x, &y)| acc + x * y)
@@ -754,4 +905,26 @@ fn check_parts<T>(parts: &Parts<'_, T>, n: usize, e: usize, m: usize) -> Result<
     Error::check_dim(b'E', parts.ensemble.len(), e * n)?;
     Error::check_dim(b'S', parts.innovations.len(), e * m)?;
     Error::check_dim(b'S', parts.gain.len(), m * n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn max_abs_gives_the_bits_of_one_running_maximum() {
+        let values: [f32; 21] = core::array::from_fn(|i| {
+            let v = (i as f32 * 0.37 - 3.1) * if i % 3 == 0 { -1.0 } else { 1.0 };
+            if i == 11 {
+                f32::NAN
+            } else {
+                v
+            }
+        });
+        for len in 0..=values.len() {
+            let v = &values[..len];
+            let one = v.iter().fold(0.0f32, |acc, x| acc.max_of(x.abs()));
+            assert_eq!(max_abs(v).to_bits(), one.to_bits(), "len {len}");
+        }
+    }
 }
