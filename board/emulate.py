@@ -426,6 +426,10 @@ class Region:
     def __init__(self, spans, copies):
         self.spans, self.copies = spans, copies
         self.entries = []  # instructions of each entry, callees included
+        # The step only: its entries summed per tick. Inlined into the tick, one step is
+        # entered several times (its code interleaved with the caller's), so one entry is not
+        # one step; every tick of the replay runs exactly one step.
+        self.per_tick = []
         self.blocks = {}  # block address: executions inside the region (the step only)
         self.taken = 0  # blocks inside the region entered by a taken branch (the step only)
 
@@ -448,6 +452,11 @@ def counting_hook(step, tick, ticks):
     s_state = s_end = s_back = s_cur = 0
     t_state = t_end = t_back = t_cur = 0
     step_blocks, step_entries, tick_entries = step.blocks, step.entries, tick.entries
+    marks = [0]  # step entries already summed into step.per_tick
+
+    def tick_ended():
+        step.per_tick.append(sum(step_entries[marks[0]:]))
+        marks[0] = len(step_entries)
 
     def on_block(uc, addr, size, _):
         nonlocal total, last, taken, s_state, s_end, s_back, s_cur, t_state, t_end, t_back, t_cur
@@ -466,11 +475,13 @@ def counting_hook(step, tick, ticks):
                 t_state, t_back = 2, t_end
             else:
                 tick_entries.append(t_cur)
+                tick_ended()
                 t_state = 0
                 if len(tick_entries) == ticks:
                     uc.emu_stop()
         elif t_state == 2 and addr == t_back:
             tick_entries.append(t_cur)
+            tick_ended()
             t_state = 0
             if len(tick_entries) == ticks:
                 uc.emu_stop()
@@ -585,11 +596,13 @@ if not args.no_count:
     print(f"  per tick: {total / max(ticks, 1):,.0f} (all / {ticks} ticks)" + (
         f"; in Firmware::tick ({copies(tick)}, callees included) {spread(tick.entries)}"
         if tick.entries else ""))
-    if step.entries:
-        worst = max(step.entries)
-        mean = sum(step.entries) / len(step.entries)
+    steps = [n for n in step.per_tick if n] or step.entries
+    if steps:
+        worst = max(steps)
+        mean = sum(steps) / len(steps)
         print(f"  per filter step: in Filter::step ({copies(step)}, {len(step.spans)} address "
-              f"ranges, callees included) {spread(step.entries)} over {len(step.entries)} steps")
+              f"ranges, callees included; its {len(step.entries)} entries summed per tick) "
+              f"{spread(steps)} over {len(steps)} steps")
         # Where the steps' instructions go, their mix, and the cycle model the mix gives.
         scopes = sorted((sum(hi - lo for lo, hi in spans), spans,
                          re.sub(r"(::\{\{closure\}\})+$", "", path_of(die, names) or ""))

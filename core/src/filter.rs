@@ -33,6 +33,13 @@ pub struct Filter<T: Real, B: Buffers<T>, R: RngCore = Pcg32> {
     n: usize,
     e: usize,
     m: usize,
+    /// Where the weights start in a member (2 + the LMO's entries).
+    weights_start: usize,
+    /// An upper bound on |w| over every member's weights. Only the update changes weights, and
+    /// it raises this by its own bound, so the overflow check scans only the 2 + LMO leading
+    /// entries of each member; when the bound alone would refuse an update the weights are
+    /// scanned exactly and the bound tightened, so every decision is the exact maximum's.
+    weights_bound: T,
 }
 
 impl<T: Real, B: Buffers<T>, R: RngCore + SeedableRng> Filter<T, B, R> {
@@ -92,6 +99,8 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             // panic path for the overflow it cannot see is impossible).
             let _ = bases.push(space.basis.prepare());
         }
+        let weights_start = layout.weights_offset(0).min(n);
+        let weights_bound = weights_max(buffers.ensemble(), n, weights_start);
         Ok(Self {
             bases,
             params,
@@ -101,6 +110,8 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             n,
             e,
             m,
+            weights_start,
+            weights_bound,
         })
     }
 
@@ -414,10 +425,21 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         }
         let gain_max = max_abs(gain);
         let bound = gain_max * largest * T::from_usize(m);
-        let state_max = max_abs(ensemble);
-        if !(gain_max.is_finite() && bound + state_max < T::LIMIT) {
-            return Err(Error::Overflow);
+        let start = self.weights_start;
+        let head = ensemble.chunks_exact(n).fold(T::ZERO, |acc, x| {
+            acc.max_of(max_abs(x.get(..start).unwrap_or(&[])))
+        });
+        let fits = |weights: T| gain_max.is_finite() && bound + head.max_of(weights) < T::LIMIT;
+        if !fits(self.weights_bound) {
+            // The running bound may be loose: decide on the exact maximum.
+            self.weights_bound = weights_max(ensemble, n, start);
+            if !fits(self.weights_bound) {
+                return Err(Error::Overflow);
+            }
         }
+        // Each weight moves by at most `bound` (up to rounding, which the factor covers).
+        self.weights_bound =
+            (self.weights_bound + bound) * (T::ONE + T::from_usize(16) * T::EPSILON);
 
         // X ← X + K ν (eq. 29), then δ and δ̇ back into the ranges the predict keeps them in:
         // a motion carried on past the demonstrations' end would otherwise pull δ above 1.
@@ -838,6 +860,13 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
         }
     }
     true
+}
+
+/// The largest |w| over the weights (entries `start..n`) of every member of `ensemble`.
+fn weights_max<T: Real>(ensemble: &[T], n: usize, start: usize) -> T {
+    ensemble.chunks_exact(n.max(1)).fold(T::ZERO, |acc, x| {
+        acc.max_of(max_abs(x.get(start..).unwrap_or(&[])))
+    })
 }
 
 /// The largest |v| (0 for none; NaN entries are passed over). A maximum is exact, so eight

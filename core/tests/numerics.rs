@@ -115,3 +115,23 @@ fn a_nearly_singular_innovation_covariance_never_gives_a_non_finite_state() {
         assert_eq!(taken + refused, 60, "f64, R = {r}");
     }
 }
+
+#[test]
+fn the_overflow_check_decides_on_the_exact_state_not_a_running_bound() {
+    // Samples of ±1e5 alternate, so the updates move the weights back and forth by thousands:
+    // the sum of the updates' bounds passes f32's LIMIT (1e6) after about 60 steps while the
+    // weights stay below 1e4. Each update must be taken, as the exact maximum allows (with the
+    // running bound alone, step 57 was refused).
+    let e = 8;
+    let params = Settings::quiet(2, 1e-2).params::<f32>(small_layout(), e);
+    let mut f = filter(params, ensemble::<f32>(e, 0.3, 0.5));
+    for k in 0..400 {
+        let v = if k % 2 == 0 { 1e5 } else { -1e5 };
+        let out = f.step(Some(&[v, -v]));
+        assert!(
+            matches!(out, Ok(ref o) if o.status == Status::Accepted),
+            "step {k}: {out:?}"
+        );
+        assert!(f.ensemble().iter().all(|v| v.abs() < 1e6));
+    }
+}

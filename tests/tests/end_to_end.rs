@@ -186,9 +186,15 @@ fn demo_runs_at_reduced_size_and_writes_the_report() {
         "lmo-order.svg",
         "time.svg",
     ] {
-        assert!(report.contains(&format!("]({figure})")), "{figure} not linked");
+        assert!(
+            report.contains(&format!("]({figure})")),
+            "{figure} not linked"
+        );
         let svg = std::fs::read_to_string(dir.path().join(figure)).unwrap();
-        assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{figure}");
+        assert!(
+            svg.starts_with("<svg") && svg.contains("</svg>"),
+            "{figure}"
+        );
     }
 }
 
