@@ -72,9 +72,22 @@ pub(crate) static TABLE_F32: NormalTable<f32> = table!(f32);
 pub(crate) static TABLE_F64: NormalTable<f64> = table!(f64);
 
 /// Horner evaluation of `coeffs[0]·x^(k-1) + … + coeffs[k-1]`.
+/// c₀xⁿ⁻¹ + … + cₙ₋₁ by Horner's rule, written out: the board's `opt-level = "s"` keeps a
+/// loop over the coefficients otherwise. The first step, 0·x + c₀, is c₀ for every finite x, so
+/// these give the bits of the fold from zero.
 #[inline]
-fn horner<T: Real>(coeffs: &[T], x: T) -> T {
-    coeffs.iter().fold(T::ZERO, |acc, &c| acc * x + c)
+fn horner6<T: Real>(c: &[T; 6], x: T) -> T {
+    ((((c[0] * x + c[1]) * x + c[2]) * x + c[3]) * x + c[4]) * x + c[5]
+}
+
+#[inline]
+fn horner5<T: Real>(c: &[T; 5], x: T) -> T {
+    (((c[0] * x + c[1]) * x + c[2]) * x + c[3]) * x + c[4]
+}
+
+#[inline]
+fn horner4<T: Real>(c: &[T; 4], x: T) -> T {
+    ((c[0] * x + c[1]) * x + c[2]) * x + c[3]
 }
 
 /// The standard normal quantile of `p` in (0, 1).
@@ -87,7 +100,7 @@ pub fn normal_quantile<T: Real>(p: T) -> T {
         let tail = if p < low { p } else { T::ONE - p };
         let two = T::ONE + T::ONE;
         let q = (-two * tail.ln()).sqrt();
-        let x = horner(&t.c, q) / (horner(&t.d, q) * q + T::ONE);
+        let x = horner6(&t.c, q) / (horner4(&t.d, q) * q + T::ONE);
         if p < low {
             x
         } else {
@@ -96,7 +109,7 @@ pub fn normal_quantile<T: Real>(p: T) -> T {
     } else {
         let q = p - T::HALF;
         let r = q * q;
-        horner(&t.a, r) * q / (horner(&t.b, r) * r + T::ONE)
+        horner6(&t.a, r) * q / (horner5(&t.b, r) * r + T::ONE)
     }
 }
 
