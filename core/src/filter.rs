@@ -766,8 +766,9 @@ fn put<T: Real>(x: &mut [T], at: usize, v: [T; LANES]) {
 /// `gain`; `false` (nothing written) when N < 4 or the buffers do not fit.
 ///
 /// Four state entries at a time (twelve sums: eight entries would spill the board's registers),
-/// the members inner: the running sums stay in registers and each is still the sum over the
-/// members in order, the bits of one pass per member. The last block overlaps the one before
+/// the members inner: the running sums stay in registers, each the sum over the members in
+/// order of HA·(x − x_1), scaled by 1/(E−1) once at the end (the general path scales each
+/// member's HA instead: the two round differently). The last block overlaps the one before
 /// when 4 does not divide N: it recomputes the same sums.
 fn cross_covariance3<T: Real>(
     gain: &mut [T],
@@ -810,13 +811,15 @@ fn cross_covariance3<T: Real>(
                     c[3] + a * d[3],
                 ]
             };
-            c0 = madd(c0, h0 * inv_e1);
-            c1 = madd(c1, h1 * inv_e1);
-            c2 = madd(c2, h2 * inv_e1);
+            c0 = madd(c0, h0);
+            c1 = madd(c1, h1);
+            c2 = madd(c2, h2);
         }
-        put(r0, at, c0);
-        put(r1, at, c1);
-        put(r2, at, c2);
+        // 1/(E−1) once per sum, not once per member and block.
+        let scaled = |c: [T; 4]| [c[0] * inv_e1, c[1] * inv_e1, c[2] * inv_e1, c[3] * inv_e1];
+        put(r0, at, scaled(c0));
+        put(r1, at, scaled(c1));
+        put(r2, at, scaled(c2));
         i += 4;
     }
     true
@@ -869,31 +872,10 @@ fn weights_max<T: Real>(ensemble: &[T], n: usize, start: usize) -> T {
     })
 }
 
-/// The largest |v| (0 for none; NaN entries are passed over). A maximum is exact, so eight
-/// independent running maxima give the bits one chain of compares would: the host vectorises
-/// them, where the single chain took a quarter of a `ur5` step. Written out by hand because the
-/// board's `opt-level = "s"` unrolls nothing and would keep an array of lanes in memory.
+/// The largest |v| (0 for none), NaN when any value is NaN: [`Real::abs_max`].
+#[inline]
 fn max_abs<T: Real>(values: &[T]) -> T {
-    let mut l = [T::ZERO; 8];
-    let chunks = values.chunks_exact(8);
-    let rest = chunks.remainder();
-    for chunk in chunks {
-        if let &[a, b, c, d, e, f, g, h] = chunk {
-            let [l0, l1, l2, l3, l4, l5, l6, l7] = l;
-            l = [
-                l0.max_of(a.abs()),
-                l1.max_of(b.abs()),
-                l2.max_of(c.abs()),
-                l3.max_of(d.abs()),
-                l4.max_of(e.abs()),
-                l5.max_of(f.abs()),
-                l6.max_of(g.abs()),
-                l7.max_of(h.abs()),
-            ];
-        }
-    }
-    let tail = rest.iter().fold(T::ZERO, |acc, &v| acc.max_of(v.abs()));
-    l.iter().fold(tail, |acc, &v| acc.max_of(v))
+    T::abs_max(values)
 }
 
 #[inline]
@@ -941,11 +923,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn max_abs_gives_the_bits_of_one_running_maximum() {
+    fn max_abs_gives_the_bits_of_one_running_maximum_and_nan_for_any_nan() {
         let values: [f32; 21] = core::array::from_fn(|i| {
             let v = (i as f32 * 0.37 - 3.1) * if i % 3 == 0 { -1.0 } else { 1.0 };
-            if i == 11 {
-                f32::NAN
+            if i == 17 {
+                f32::NEG_INFINITY
             } else {
                 v
             }
@@ -954,6 +936,13 @@ mod tests {
             let v = &values[..len];
             let one = v.iter().fold(0.0f32, |acc, x| acc.max_of(x.abs()));
             assert_eq!(max_abs(v).to_bits(), one.to_bits(), "len {len}");
+            let as_f64: std::vec::Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
+            assert_eq!(max_abs(&as_f64), f64::from(one), "len {len}");
+            for at in 0..len {
+                let mut w = v.to_vec();
+                w[at] = -f32::NAN;
+                assert!(max_abs(&w).is_nan(), "NaN at {at} of {len}");
+            }
         }
     }
 }

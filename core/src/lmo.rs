@@ -19,7 +19,19 @@ pub fn taylor_step<T: Real>(terms: &mut [T], term: usize, order: usize, delta: T
         let mut coeff = T::ONE;
         for (i, higher) in tail.chunks_exact(term).take(order - k - 1).enumerate() {
             coeff = coeff * delta / T::from_usize(i + 1);
-            for (t, &h) in target.iter_mut().zip(higher) {
+            // Four entries a pass (each entry's own sum is unchanged): the board's
+            // `opt-level = "s"` would pay the loop's overhead on every one.
+            let mut targets = target.chunks_exact_mut(4);
+            let mut highers = higher.chunks_exact(4);
+            for (t, h) in (&mut targets).zip(&mut highers) {
+                if let ([t0, t1, t2, t3], &[h0, h1, h2, h3]) = (t, h) {
+                    *t0 += coeff * h0;
+                    *t1 += coeff * h1;
+                    *t2 += coeff * h2;
+                    *t3 += coeff * h3;
+                }
+            }
+            for (t, &h) in targets.into_remainder().iter_mut().zip(highers.remainder()) {
                 *t += coeff * h;
             }
         }

@@ -105,9 +105,38 @@ pub trait Real:
     /// The coefficients of the normal quantile in this type, converted at compile time (the
     /// board has no f64 unit: converting them at every draw cost 6 % of a step).
     fn normal_table() -> &'static crate::gaussian::NormalTable<Self>;
+    /// The largest |v| over `values` (0 for none), NaN if any value is NaN. Compared as the
+    /// bits with the sign cleared, which order like |v| and put NaN above ∞: an integer compare
+    /// per value instead of a float compare, a status read and a branch on the board.
+    fn abs_max(values: &[Self]) -> Self;
+}
+
+/// [`Real::abs_max`] for a float type `$t` whose bits are `$u`: four independent lanes (one
+/// vector on the host; on the board they and the loads fit the registers, where eight spilled).
+macro_rules! abs_max {
+    ($t:ty, $u:ty) => {
+        fn abs_max(values: &[$t]) -> $t {
+            const MAGNITUDE: $u = <$u>::MAX >> 1;
+            let m = |v: $t| v.to_bits() & MAGNITUDE;
+            let (mut l0, mut l1, mut l2, mut l3) = (0, 0, 0, 0);
+            let chunks = values.chunks_exact(4);
+            let rest = chunks.remainder();
+            for chunk in chunks {
+                if let &[a, b, c, d] = chunk {
+                    l0 = l0.max(m(a));
+                    l1 = l1.max(m(b));
+                    l2 = l2.max(m(c));
+                    l3 = l3.max(m(d));
+                }
+            }
+            let tail = rest.iter().fold(0, |acc: $u, &v| acc.max(m(v)));
+            <$t>::from_bits(tail.max(l0).max(l1).max(l2).max(l3))
+        }
+    };
 }
 
 impl Real for f32 {
+    abs_max!(f32, u32);
     #[inline]
     fn from_usize(n: usize) -> Self {
         n as f32
@@ -179,6 +208,7 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
+    abs_max!(f64, u64);
     #[inline]
     fn from_usize(n: usize) -> Self {
         n as f64
