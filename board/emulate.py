@@ -432,9 +432,40 @@ class Region:
         self.per_tick = []
         self.blocks = {}  # block address: executions inside the region (the step only)
         self.taken = 0  # blocks inside the region entered by a taken branch (the step only)
+        # 0 outside, 1 in its own code, 2 in a callee; the end of its last own block; the
+        # callee's return address; the instructions of the entry so far.
+        self.state = self.end = self.back = self.cur = 0
 
     def inside(self, addr):
         return any(lo <= addr < hi for lo, hi in self.spans)
+
+    def follow(self, uc, addr, size, n, own):
+        """Moves the current entry on by the block at `addr` (`n` instructions, `own` when it
+        is this region's code); returns whether that ended an entry (appended to `entries`)."""
+        ended = False
+        if own:
+            if not self.state:
+                self.cur = 0
+            self.state, self.end = 1, addr + size
+        elif self.state == 1:
+            if uc.reg_read(UC_ARM_REG_LR) & ~1 == self.end:
+                self.state, self.back = 2, self.end
+            else:
+                ended = True
+        elif self.state == 2 and addr == self.back:
+            ended = True
+        if ended:
+            self.entries.append(self.cur)
+            self.state = 0
+        if self.state:
+            self.cur += n
+        return ended
+
+    def close(self):
+        """Ends the entry still open, if any."""
+        if self.state:
+            self.entries.append(self.cur)
+            self.state = 0
 
 
 def counting_hook(step, tick, ticks):
@@ -447,62 +478,24 @@ def counting_hook(step, tick, ticks):
     stops the emulation once that many ticks have ended."""
     cache = {}
     total = last = taken = 0
-    # Per region: 0 outside, 1 in its own code, 2 in a callee; the end of its last own block;
-    # the callee's return address; the instructions of the entry so far.
-    s_state = s_end = s_back = s_cur = 0
-    t_state = t_end = t_back = t_cur = 0
-    step_blocks, step_entries, tick_entries = step.blocks, step.entries, tick.entries
     marks = [0]  # step entries already summed into step.per_tick
 
-    def tick_ended():
-        step.per_tick.append(sum(step_entries[marks[0]:]))
-        marks[0] = len(step_entries)
-
     def on_block(uc, addr, size, _):
-        nonlocal total, last, taken, s_state, s_end, s_back, s_cur, t_state, t_end, t_back, t_cur
+        nonlocal total, last, taken
         entry = cache.get(addr)
         if entry is None or entry[0] != size:
             entry = cache[addr] = (size, block_info(bytes(uc.mem_read(addr, size)))[0],
                                    step.inside(addr), tick.inside(addr))
         _, n, in_step, in_tick = entry
         total += n
-        if in_tick:
-            if not t_state:
-                t_cur = 0
-            t_state, t_end = 1, addr + size
-        elif t_state == 1:
-            if uc.reg_read(UC_ARM_REG_LR) & ~1 == t_end:
-                t_state, t_back = 2, t_end
-            else:
-                tick_entries.append(t_cur)
-                tick_ended()
-                t_state = 0
-                if len(tick_entries) == ticks:
-                    uc.emu_stop()
-        elif t_state == 2 and addr == t_back:
-            tick_entries.append(t_cur)
-            tick_ended()
-            t_state = 0
-            if len(tick_entries) == ticks:
+        if tick.follow(uc, addr, size, n, in_tick):
+            step.per_tick.append(sum(step.entries[marks[0]:]))
+            marks[0] = len(step.entries)
+            if len(tick.entries) == ticks:
                 uc.emu_stop()
-        if t_state:
-            t_cur += n
-        if in_step:
-            if not s_state:
-                s_cur = 0
-            s_state, s_end = 1, addr + size
-        elif s_state == 1:
-            if uc.reg_read(UC_ARM_REG_LR) & ~1 == s_end:
-                s_state, s_back = 2, s_end
-            else:
-                step_entries.append(s_cur)
-                s_state = 0
-        elif s_state == 2 and addr == s_back:
-            step_entries.append(s_cur)
-            s_state = 0
-        if s_state:
-            s_cur += n
-            step_blocks[addr] = step_blocks.get(addr, 0) + 1
+        step.follow(uc, addr, size, n, in_step)
+        if step.state:
+            step.blocks[addr] = step.blocks.get(addr, 0) + 1
             if addr != last:
                 taken += 1
         last = addr + size
@@ -510,10 +503,8 @@ def counting_hook(step, tick, ticks):
             uc.emu_stop()
 
     def finish():
-        if t_state:
-            tick_entries.append(t_cur)
-        if s_state:
-            step_entries.append(s_cur)
+        tick.close()
+        step.close()
         step.taken = taken
         return total, cache
 
