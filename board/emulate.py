@@ -26,6 +26,8 @@ import struct
 import sys
 from pathlib import Path
 
+from elfinfo import Elf, cstr, demangle
+
 try:
     from unicorn import (UC_ARCH_ARM, UC_HOOK_BLOCK, UC_HOOK_INTR, UC_MODE_MCLASS,
                          UC_MODE_THUMB, Uc)
@@ -62,73 +64,8 @@ COUNTERS = ["ticks", "commands", "received", "overruns", "stale", "updates", "ou
 STEP = re.compile(r"tandem_core::filter::Filter::step(_partial)?")
 TICK = re.compile(r"tandem_firmware_sim::firmware::Firmware::tick")
 
-elf = args.elf.read_bytes()
-phoff, = struct.unpack_from("<I", elf, 0x1C)
-shoff, = struct.unpack_from("<I", elf, 0x20)
-phentsize, phnum, shentsize, shnum, shstrndx = struct.unpack_from("<HHHHH", elf, 0x2A)
-
-sections = [struct.unpack_from("<10I", elf, shoff + i * shentsize) for i in range(shnum)]
-
-
-def cstr(data, at):
-    return data[at:data.index(b"\0", at)].decode(errors="replace")
-
-
-section = {cstr(elf, sections[shstrndx][4] + s[0]): elf[s[4]:s[4] + s[5]]
-           for s in sections if s[1] != 8}  # all but SHT_NOBITS, by name
-symbols = {}
-functions = []  # (start, end, name) of STT_FUNC symbols with a size
-for sec in sections:
-    if sec[1] != 2:  # SHT_SYMTAB
-        continue
-    strtab = sections[sec[6]][4]
-    for k in range(sec[5] // sec[9]):
-        name, value, size, info = struct.unpack_from("<IIIB", elf, sec[4] + k * sec[9])
-        if name:
-            symbols[cstr(elf, strtab + name)] = (value, size)
-            if info & 0xF == 2 and size:
-                functions.append((value & ~1, (value & ~1) + size, cstr(elf, strtab + name)))
-
-
-def demangle(sym):
-    """The path of a legacy (`_ZN…E`) or v0 (`_R…`) Rust symbol, without generic arguments and
-    hash, e.g. `tandem_core::filter::Filter::step`; other names unchanged."""
-    if sym.startswith("_ZN") and sym.endswith("E"):
-        parts, i = [], 3
-        while i < len(sym) - 1 and sym[i].isdigit():
-            j = i
-            while sym[j].isdigit():
-                j += 1
-            parts.append(sym[j:j + int(sym[i:j])])
-            i = j + int(sym[i:j])
-        if parts and re.fullmatch(r"h[0-9a-f]{16}", parts[-1]):
-            parts.pop()
-        path = "::".join(p[1:] if p.startswith("_$") else p for p in parts)
-        for escape, char in (("$LT$", "<"), ("$GT$", ">"), ("$C$", ","), ("$u7b$", "{"),
-                             ("$u7d$", "}"), ("$u20$", " "), ("$RF$", "&"), ("$BP$", "*"),
-                             ("$LP$", "("), ("$RP$", ")"), ("$SP$", "@"), ("..", "::")):
-            path = path.replace(escape, char)
-    elif sym.startswith("_R"):
-        body, parts, i = re.sub(r"Cs[0-9A-Za-z]+_", "C", sym[2:]), [], 0
-        while i < len(body):
-            if not body[i].isdigit():
-                i += 1
-                continue
-            j = i
-            while j < len(body) and body[j].isdigit():
-                j += 1
-            n = int(body[i:j])
-            j += body[j:j + 1] == "_"
-            parts.append(body[j:j + n])
-            i = j + n
-        path = "::".join(parts) or sym
-    else:
-        return sym
-    while True:  # drop `<…>`, innermost first
-        shorter = re.sub(r"<[^<>]*>", "", path)
-        if shorter == path:
-            return path
-        path = shorter
+image = Elf(args.elf)
+section, symbols, functions = image.contents, image.symbols, image.functions
 
 
 # --- DWARF: the address ranges of every copy of a function, inlined or not ----------------------
@@ -411,10 +348,9 @@ uc.ctl_set_cpu_model(UC_CPU_ARM_CORTEX_M4)
 # The system control space as plain memory: the reset handler enables the FPU through CPACR.
 for base, size in (FLASH, RAM, SCS):
     uc.mem_map(base, size)
-for i in range(phnum):
-    kind, off, _, paddr, filesz = struct.unpack_from("<5I", elf, phoff + i * phentsize)
+for kind, off, _, paddr, filesz in image.segments:
     if kind == 1 and filesz:  # PT_LOAD, at its load (flash) address
-        uc.mem_write(paddr, elf[off:off + filesz])
+        uc.mem_write(paddr, image.data[off:off + filesz])
 
 stops = []
 uc.hook_add(UC_HOOK_INTR, lambda uc, intno, _: (stops.append(intno), uc.emu_stop()))

@@ -43,9 +43,11 @@ case " ${args[*]-} " in
         fi
         ;;
 esac
-exec python3 - "$elf" "$here/assets" ${args[@]+"${args[@]}"} <<'PY'
-import re, struct, sys
+PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" exec python3 - "$elf" "$here/assets" ${args[@]+"${args[@]}"} <<'PY'
+import re, sys
 from pathlib import Path
+
+from elfinfo import SHF_ALLOC, SHF_WRITE, SHT_NOBITS, STT_FUNC, Elf, demangle
 
 elf_path, assets = Path(sys.argv[1]), Path(sys.argv[2])
 opts = sys.argv[3:]
@@ -57,28 +59,11 @@ if "--stack" in opts:
 FLASH, RAM = (0x0800_0000, 1024 * 1024), (0x2000_0000, 128 * 1024)
 FLASH_GOAL, RAM_GOAL = 64 * 1024, 48 * 1024
 
-data = elf_path.read_bytes()
-if data[:4] != b"\x7fELF" or data[4] != 1 or data[5] != 1:
-    sys.exit(f"{elf_path}: not a 32-bit little-endian ELF")
-e_shoff, = struct.unpack_from("<I", data, 0x20)
-e_shentsize, e_shnum, e_shstrndx = struct.unpack_from("<HHH", data, 0x2E)
-
-SHT_SYMTAB, SHT_NOBITS = 2, 8
-SHF_WRITE, SHF_ALLOC = 1, 2
-sections = []
-for i in range(e_shnum):
-    name, typ, flags, addr, off, size, link, _, _, entsize = struct.unpack_from(
-        "<10I", data, e_shoff + i * e_shentsize)
-    sections.append(dict(name=name, type=typ, flags=flags, addr=addr, off=off, size=size,
-                         link=link, entsize=entsize))
-shstr = sections[e_shstrndx]
-
-def cstr(table, at):
-    start = table["off"] + at
-    return data[start:data.index(b"\0", start)].decode()
-
-for s in sections:
-    s["name"] = cstr(shstr, s["name"])
+try:
+    image = Elf(elf_path)
+except ValueError as e:
+    sys.exit(str(e))
+sections, symbols = image.sections, image.symbols
 
 # Berkeley `size`: text = allocated read-only (code, constants, vector table), data = allocated
 # writable with contents (also stored in flash), bss = allocated without contents.
@@ -87,47 +72,6 @@ text = sum(s["size"] for s in sections
 data_ = sum(s["size"] for s in sections
             if s["flags"] & SHF_ALLOC and s["flags"] & SHF_WRITE and s["type"] != SHT_NOBITS)
 bss = sum(s["size"] for s in sections if s["flags"] & SHF_ALLOC and s["type"] == SHT_NOBITS)
-
-symbols = {}
-for s in sections:
-    if s["type"] != SHT_SYMTAB:
-        continue
-    strtab = sections[s["link"]]
-    for k in range(s["size"] // s["entsize"]):
-        name, value, size, info, _, shndx = struct.unpack_from(
-            "<IIIBBH", data, s["off"] + k * s["entsize"])
-        if name:
-            symbols[cstr(strtab, name)] = (value, size, info & 0xF)
-
-def demangle(sym):
-    """Readable enough: legacy `_ZN…E` and v0 `_R…` paths, without hashes."""
-    if sym.startswith("_ZN") and sym.endswith("E"):
-        parts, i = [], 3
-        while i < len(sym) - 1 and sym[i].isdigit():
-            j = i
-            while sym[j].isdigit():
-                j += 1
-            n = int(sym[i:j])
-            parts.append(sym[j:j + n])
-            i = j + n
-        if parts and re.fullmatch(r"h[0-9a-f]{16}", parts[-1]):
-            parts.pop()
-        return "::".join(parts).replace("$LT$", "<").replace("$GT$", ">").replace("$C$", ",")
-    if sym.startswith("_R"):
-        body, parts, i = re.sub(r"Cs[0-9A-Za-z]+_", "C", sym[2:]), [], 0
-        while i < len(body):
-            if not body[i].isdigit():
-                i += 1
-                continue
-            j = i
-            while j < len(body) and body[j].isdigit():
-                j += 1
-            n = int(body[i:j])
-            j += body[j:j + 1] == "_"
-            parts.append(body[j:j + n])
-            i = j + n
-        return "::".join(parts) or sym
-    return sym
 
 def kib(n):
     return f"{n:7d} B ({n / 1024:6.1f} KiB)"
@@ -172,7 +116,6 @@ for name in ["TANDEM_OUTPUT", "TANDEM_OUTPUT_LEN", "TANDEM_STATUS", "TANDEM_FAUL
         value, size, _ = symbols[name]
         print(f"  {name:18} 0x{value:08x} {size:6d}")
 
-STT_FUNC = 2
 panics = sorted({demangle(n) for n, (_, _, t) in symbols.items()
                  if re.search(r"panic|rust_begin_unwind|unwrap_failed|expect_failed|"
                               r"index_fail|len_mismatch_fail|str_index_overflow", n)
