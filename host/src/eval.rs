@@ -116,6 +116,16 @@ struct Averages {
     by_fraction: Vec<Vec<f64>>,
 }
 
+impl Evaluation {
+    /// Stores a method's figures and its error against the fraction observed. A method whose
+    /// traces carry no phase (the mean trajectory, the kinematic map) gets no phase error.
+    fn record(&mut self, name: &str, avg: Averages) {
+        let (figures, fraction) = avg.figures();
+        self.methods.insert(name.to_owned(), figures);
+        self.error_by_fraction.insert(name.to_owned(), fraction);
+    }
+}
+
 fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
@@ -354,9 +364,7 @@ pub fn evaluate(
                 eval.traces.insert(name.clone(), trace);
             }
         }
-        let (figures, fraction) = avg.figures();
-        eval.methods.insert(name.clone(), figures);
-        eval.error_by_fraction.insert(name.clone(), fraction);
+        eval.record(name, avg);
     }
     run_baselines(config, &model, &streams, &mut eval)?;
     // The training-mean trajectory: what a robot does with no observation at all.
@@ -368,15 +376,7 @@ pub fn evaluate(
             eval.traces.insert("mean".into(), trace);
         }
     }
-    let (figures, fraction) = avg.figures();
-    eval.methods.insert(
-        "mean".into(),
-        Figures {
-            phase_mae: None,
-            ..figures
-        },
-    );
-    eval.error_by_fraction.insert("mean".into(), fraction);
+    eval.record("mean", avg);
     Ok(eval)
 }
 
@@ -421,9 +421,7 @@ fn run_baselines(
             eval.traces.insert("ekf".into(), trace);
         }
     }
-    let (figures, fraction) = avg.figures();
-    eval.methods.insert("ekf".into(), figures);
-    eval.error_by_fraction.insert("ekf".into(), fraction);
+    eval.record("ekf", avg);
 
     // IP, single space: O+T and O+J.
     for (name, role) in [("ip-task", Role::Task), ("ip-joint", Role::Joint)] {
@@ -452,9 +450,7 @@ fn run_baselines(
                 eval.traces.insert(name.into(), trace);
             }
         }
-        let (figures, fraction) = avg.figures();
-        eval.methods.insert(name.into(), figures);
-        eval.error_by_fraction.insert(name.into(), fraction);
+        eval.record(name, avg);
     }
 
     // Kinematic mapping (eq. 3–4) of the EnKF's task estimate through the robot's Jacobian.
@@ -489,15 +485,7 @@ fn run_baselines(
                 eval.traces.insert("kinematic".into(), kin);
             }
         }
-        let (figures, fraction) = avg.figures();
-        eval.methods.insert(
-            "kinematic".into(),
-            Figures {
-                phase_mae: None,
-                ..figures
-            },
-        );
-        eval.error_by_fraction.insert("kinematic".into(), fraction);
+        eval.record("kinematic", avg);
     }
     Ok(())
 }
