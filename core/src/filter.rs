@@ -423,11 +423,11 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 }
             }
         }
-        let gain_max = max_abs(gain);
+        let gain_max = T::abs_max(gain);
         let bound = gain_max * largest * T::from_usize(m);
         let start = self.weights_start;
         let head = ensemble.chunks_exact(n).fold(T::ZERO, |acc, x| {
-            acc.max_of(max_abs(x.get(..start).unwrap_or(&[])))
+            acc.max_of(T::abs_max(x.get(..start).unwrap_or(&[])))
         });
         let fits = |weights: T| gain_max.is_finite() && bound + head.max_of(weights) < T::LIMIT;
         if !fits(self.weights_bound) {
@@ -868,14 +868,8 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
 /// The largest |w| over the weights (entries `start..n`) of every member of `ensemble`.
 fn weights_max<T: Real>(ensemble: &[T], n: usize, start: usize) -> T {
     ensemble.chunks_exact(n.max(1)).fold(T::ZERO, |acc, x| {
-        acc.max_of(max_abs(x.get(start..).unwrap_or(&[])))
+        acc.max_of(T::abs_max(x.get(start..).unwrap_or(&[])))
     })
-}
-
-/// The largest |v| (0 for none), NaN when any value is NaN: [`Real::abs_max`].
-#[inline]
-fn max_abs<T: Real>(values: &[T]) -> T {
-    T::abs_max(values)
 }
 
 #[inline]
@@ -916,33 +910,4 @@ fn check_parts<T>(parts: &Parts<'_, T>, n: usize, e: usize, m: usize) -> Result<
     Error::check_dim(b'E', parts.ensemble.len(), e * n)?;
     Error::check_dim(b'S', parts.innovations.len(), e * m)?;
     Error::check_dim(b'S', parts.gain.len(), m * n)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn max_abs_gives_the_bits_of_one_running_maximum_and_nan_for_any_nan() {
-        let values: [f32; 21] = core::array::from_fn(|i| {
-            let v = (i as f32 * 0.37 - 3.1) * if i % 3 == 0 { -1.0 } else { 1.0 };
-            if i == 17 {
-                f32::NEG_INFINITY
-            } else {
-                v
-            }
-        });
-        for len in 0..=values.len() {
-            let v = &values[..len];
-            let one = v.iter().fold(0.0f32, |acc, x| acc.max_of(x.abs()));
-            assert_eq!(max_abs(v).to_bits(), one.to_bits(), "len {len}");
-            let as_f64: std::vec::Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
-            assert_eq!(max_abs(&as_f64), f64::from(one), "len {len}");
-            for at in 0..len {
-                let mut w = v.to_vec();
-                w[at] = -f32::NAN;
-                assert!(max_abs(&w).is_nan(), "NaN at {at} of {len}");
-            }
-        }
-    }
 }

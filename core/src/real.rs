@@ -275,3 +275,32 @@ impl Real for f64 {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn abs_max_gives_the_bits_of_one_running_maximum_and_nan_for_any_nan() {
+        let values: [f32; 21] = core::array::from_fn(|i| {
+            let v = (i as f32 * 0.37 - 3.1) * if i % 3 == 0 { -1.0 } else { 1.0 };
+            if i == 17 {
+                f32::NEG_INFINITY
+            } else {
+                v
+            }
+        });
+        for len in 0..=values.len() {
+            let v = &values[..len];
+            let one = v.iter().fold(0.0f32, |acc, x| acc.max_of(x.abs()));
+            assert_eq!(f32::abs_max(v).to_bits(), one.to_bits(), "len {len}");
+            let as_f64: std::vec::Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
+            assert_eq!(f64::abs_max(&as_f64), f64::from(one), "len {len}");
+            for at in 0..len {
+                let mut w = v.to_vec();
+                w[at] = -f32::NAN;
+                assert!(f32::abs_max(&w).is_nan(), "NaN at {at} of {len}");
+            }
+        }
+    }
+}

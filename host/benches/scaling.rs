@@ -8,7 +8,9 @@
 //! medians of batches of steps; the machine's load moves them by ±30 %.
 
 use std::{hint::black_box, path::Path, time::Instant};
-use tandem_host::{baselines::Ekf, infer::observed_rows, train, Config, Demo, Model};
+use tandem_host::{
+    baselines::Ekf, infer::observed_rows, metrics::median, train, Config, Demo, Model,
+};
 
 /// Basis functions per dof in every sweep.
 const BASIS: usize = 16;
@@ -127,8 +129,7 @@ fn median_us(mut step: impl FnMut(usize), budget: f64) -> f64 {
         }
         times.push(start.elapsed().as_secs_f64() * 1e6 / batch as f64);
     }
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    median(&mut times)
 }
 
 fn enkf_us(model: &Model, rows: &[Vec<f64>]) -> f64 {
