@@ -100,7 +100,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             let _ = bases.push(space.basis.prepare());
         }
         let weights_start = layout.weights_offset(0).min(n);
-        let weights_bound = weights_max(buffers.ensemble(), n, weights_start);
+        let weights_bound = members_abs_max(buffers.ensemble(), n, weights_start..n);
         Ok(Self {
             bases,
             params,
@@ -426,13 +426,11 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let gain_max = T::abs_max(gain);
         let bound = gain_max * largest * T::from_usize(m);
         let start = self.weights_start;
-        let head = ensemble.chunks_exact(n).fold(T::ZERO, |acc, x| {
-            acc.max_of(T::abs_max(x.get(..start).unwrap_or(&[])))
-        });
+        let head = members_abs_max(ensemble, n, 0..start);
         let fits = |weights: T| gain_max.is_finite() && bound + head.max_of(weights) < T::LIMIT;
         if !fits(self.weights_bound) {
             // The running bound may be loose: decide on the exact maximum.
-            self.weights_bound = weights_max(ensemble, n, start);
+            self.weights_bound = members_abs_max(ensemble, n, start..n);
             if !fits(self.weights_bound) {
                 return Err(Error::Overflow);
             }
@@ -865,10 +863,10 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
     true
 }
 
-/// The largest |w| over the weights (entries `start..n`) of every member of `ensemble`.
-fn weights_max<T: Real>(ensemble: &[T], n: usize, start: usize) -> T {
+/// The largest |x| over the entries `range` of every member (N = `n` values) of `ensemble`.
+fn members_abs_max<T: Real>(ensemble: &[T], n: usize, range: core::ops::Range<usize>) -> T {
     ensemble.chunks_exact(n.max(1)).fold(T::ZERO, |acc, x| {
-        acc.max_of(T::abs_max(x.get(start..).unwrap_or(&[])))
+        acc.max_of(T::abs_max(x.get(range.clone()).unwrap_or(&[])))
     })
 }
 
