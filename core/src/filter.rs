@@ -781,6 +781,11 @@ fn cross_covariance3<T: Real>(
     if n < 4 {
         return false;
     }
+    #[cfg(not(target_arch = "arm"))]
+    if n >= WIDE {
+        cross_covariance3_wide::<T, WIDE>([r0, r1, r2], ensemble, ha, first, n, inv_e1);
+        return true;
+    }
     let quad = |x: &[T], at: usize| match x.get(at..) {
         Some(&[a, b, c, d, ..]) => [a, b, c, d],
         _ => [T::ZERO; 4],
@@ -833,6 +838,11 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
     if n < LANES {
         return false;
     }
+    #[cfg(not(target_arch = "arm"))]
+    if n >= WIDE {
+        add_gain3_wide::<T, WIDE>(ensemble, [k0, k1, k2], nu, n);
+        return true;
+    }
     let blocks = n / LANES * LANES;
     let mut at = 0;
     while at < blocks {
@@ -861,6 +871,104 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
         }
     }
     true
+}
+
+/// State entries per block of the host's passes over the ensemble: wide enough for 256- and
+/// 512-bit registers, which the board's 4- and 8-entry blocks leave idle. Every entry's
+/// arithmetic is the same whatever the block, so the host and the board agree bit for bit.
+#[cfg(not(target_arch = "arm"))]
+const WIDE: usize = 16;
+
+/// `W` consecutive entries of `x` from `at` (zeros when fewer are left).
+#[cfg(not(target_arch = "arm"))]
+#[inline(always)]
+fn block<T: Real, const W: usize>(x: &[T], at: usize) -> [T; W] {
+    x.get(at..at + W)
+        .and_then(|s| s.try_into().ok())
+        .unwrap_or([T::ZERO; W])
+}
+
+/// Writes `v` into `x` from `at` (nothing when fewer than `W` entries are left).
+#[cfg(not(target_arch = "arm"))]
+#[inline(always)]
+fn put_block<T: Real, const W: usize>(x: &mut [T], at: usize, v: [T; W]) {
+    if let Some(s) = x.get_mut(at..at + W) {
+        s.copy_from_slice(&v);
+    }
+}
+
+/// [`cross_covariance3`] in blocks of `W` entries (N ≥ `W`): the same sums in the same order.
+#[cfg(not(target_arch = "arm"))]
+fn cross_covariance3_wide<T: Real, const W: usize>(
+    rows: [&mut [T]; 3],
+    ensemble: &[T],
+    ha: &[T],
+    first: &[T],
+    n: usize,
+    inv_e1: T,
+) {
+    let [r0, r1, r2] = rows;
+    let mut i = 0;
+    while i < n {
+        let at = i.min(n - W);
+        let f: [T; W] = block(first, at);
+        let mut c = [[T::ZERO; W]; 3];
+        for (x, h) in ensemble.chunks_exact(n).zip(ha.chunks_exact(3)) {
+            let &[h0, h1, h2] = h else {
+                continue;
+            };
+            let q: [T; W] = block(x, at);
+            for l in 0..W {
+                let d = q[l] - f[l];
+                c[0][l] += h0 * d;
+                c[1][l] += h1 * d;
+                c[2][l] += h2 * d;
+            }
+        }
+        for (row, c) in [&mut *r0, &mut *r1, &mut *r2].into_iter().zip(c) {
+            put_block(row, at, c.map(|v| v * inv_e1));
+        }
+        i += W;
+    }
+}
+
+/// [`add_gain3`] in blocks of `W` entries (N ≥ `W`), the entries past the last whole block one
+/// by one: the same three terms per entry in the same order.
+#[cfg(not(target_arch = "arm"))]
+fn add_gain3_wide<'a, T: Real, const W: usize>(
+    ensemble: &mut [T],
+    k: [&'a [T]; 3],
+    nu: &[T],
+    n: usize,
+) {
+    let full = n / W * W;
+    let mut at = 0;
+    while at < full {
+        let g: [[T; W]; 3] = k.map(|row| block(row, at));
+        for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
+            let &[v0, v1, v2] = v else {
+                continue;
+            };
+            let mut y: [T; W] = block(x, at);
+            for l in 0..W {
+                y[l] = y[l] + v0 * g[0][l] + v1 * g[1][l] + v2 * g[2][l];
+            }
+            put_block(x, at, y);
+        }
+        at += W;
+    }
+    if full < n {
+        for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
+            let (&[v0, v1, v2], Some(x)) = (v, x.get_mut(full..)) else {
+                continue;
+            };
+            let tail = |row: &'a [T]| row.get(full..).unwrap_or(&[]);
+            let gains = tail(k[0]).iter().zip(tail(k[1])).zip(tail(k[2]));
+            for (xi, ((&g0, &g1), &g2)) in x.iter_mut().zip(gains) {
+                *xi = *xi + v0 * g0 + v1 * g1 + v2 * g2;
+            }
+        }
+    }
 }
 
 /// The largest |x| over the entries `range` of every member (N = `n` values) of `ensemble`.
@@ -908,4 +1016,57 @@ fn check_parts<T>(parts: &Parts<'_, T>, n: usize, e: usize, m: usize) -> Result<
     Error::check_dim(b'E', parts.ensemble.len(), e * n)?;
     Error::check_dim(b'S', parts.innovations.len(), e * m)?;
     Error::check_dim(b'S', parts.gain.len(), m * n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reproducible spread of values around `centre`.
+    fn values(len: usize, seed: u64, centre: f32) -> std::vec::Vec<f32> {
+        let mut rng = Pcg32::seed_from_u64(seed);
+        (0..len)
+            .map(|_| centre + f32::uniform(&mut rng) - 0.5)
+            .collect()
+    }
+
+    /// Both M = 3 passes give, at every N and on either side of the block widths, the bits of
+    /// the plain per-entry sums they are written to reproduce.
+    #[test]
+    fn the_blocked_passes_equal_the_per_entry_sums() {
+        let e = 7;
+        for n in [4, 5, 8, 9, 15, 16, 17, 31, 32, 158] {
+            let ensemble = values(e * n, n as u64, 0.5);
+            let ha = values(e * 3, 100 + n as u64, 0.0);
+            let inv_e1 = 1.0 / (e - 1) as f32;
+
+            let mut gain = std::vec![0.0; 3 * n];
+            assert!(cross_covariance3(&mut gain, &ensemble, &ha, n, inv_e1));
+            for k in 0..3 {
+                for i in 0..n {
+                    let sum = (0..e).fold(0.0f32, |acc, j| {
+                        acc + ha[j * 3 + k] * (ensemble[j * n + i] - ensemble[i])
+                    });
+                    assert_eq!(gain[k * n + i].to_bits(), (sum * inv_e1).to_bits());
+                }
+            }
+
+            let mut updated = ensemble.clone();
+            let nu = values(e * 3, 200 + n as u64, 0.0);
+            if add_gain3(&mut updated, &gain, &nu, n) {
+                for j in 0..e {
+                    for i in 0..n {
+                        let v = &nu[j * 3..j * 3 + 3];
+                        let x = ensemble[j * n + i]
+                            + v[0] * gain[i]
+                            + v[1] * gain[n + i]
+                            + v[2] * gain[2 * n + i];
+                        assert_eq!(updated[j * n + i].to_bits(), x.to_bits());
+                    }
+                }
+            } else {
+                assert!(n < LANES);
+            }
+        }
+    }
 }
