@@ -379,14 +379,34 @@ pub struct BenchFigures {
     pub steps: usize,
     /// The sample period at the model's rate, µs, and the share of it one step takes.
     pub budget_share: f64,
+    /// With `--ekf`: the median step of the project's EKF (f64) on the same model and
+    /// observations, µs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ekf_step_us: Option<f64>,
+    /// `ekf_step_us / step_us`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ekf_ratio: Option<f64>,
 }
 
 /// `tandem bench`: times the step of a model file (or of a config's model trained on its
-/// built-in dataset) on observations drawn from the model's own mean trajectory.
+/// built-in dataset) on observations drawn from the model's own mean trajectory; with
+/// `ekf_steps` (a config only: the EKF needs the training covariance, which a model file does
+/// not keep), also the project's EKF on the same model and observations.
 ///
 /// # Errors
 /// Reading, training or usage errors.
-pub fn bench(model: Option<&Path>, config: Option<&Config>, steps: usize) -> Result<BenchFigures> {
+pub fn bench(
+    model: Option<&Path>,
+    config: Option<&Config>,
+    steps: usize,
+    ekf_steps: Option<usize>,
+) -> Result<BenchFigures> {
+    if ekf_steps.is_some() && model.is_some() {
+        return Err(Error::Usage(
+            "--ekf needs --config: a model file does not keep the training covariance the EKF starts from".into(),
+        ));
+    }
+    let mut trained = None;
     let (bytes, rate) = match (model, config) {
         (Some(path), _) => {
             let file = ModelFile::read(path)?;
@@ -400,19 +420,45 @@ pub fn bench(model: Option<&Path>, config: Option<&Config>, steps: usize) -> Res
             let data = crate::datasets::generate(name, crate::datasets::DEFAULT_SEED)
                 .map_err(|e| Error::Usage(e.to_string()))?;
             let model = crate::train::train(&data.train, config)?;
-            (model.file_bytes()?, config.rate_hz)
+            let bytes = model.file_bytes()?;
+            trained = Some(model);
+            (bytes, config.rate_hz)
         }
         (None, None) => return Err(Error::Usage("give --model or --config".into())),
     };
     let file = ModelFile::from_bytes(bytes, Path::new("<bench>"))?;
-    if file.header.scalar == 8 {
-        bench_in::<f64>(&file, steps, rate)
+    let (mut figures, rows) = if file.header.scalar == 8 {
+        bench_in::<f64>(&file, steps, rate)?
     } else {
-        bench_in::<f32>(&file, steps, rate)
+        bench_in::<f32>(&file, steps, rate)?
+    };
+    if let (Some(ekf_steps), Some(model)) = (ekf_steps, &trained) {
+        let mut ekf = crate::baselines::Ekf::new(model)?;
+        let times = time_steps(
+            ekf_steps,
+            &rows,
+            &mut ekf,
+            |ekf| {
+                *ekf = crate::baselines::Ekf::new(model)?;
+                Ok(())
+            },
+            |ekf, row| {
+                std::hint::black_box(ekf.step(Some(row)));
+            },
+        )?;
+        let ekf_us = percentile(&times, 50);
+        figures.ekf_step_us = Some(ekf_us);
+        figures.ekf_ratio = Some(ekf_us / figures.step_us);
     }
+    Ok(figures)
 }
 
-fn bench_in<T: Real>(file: &ModelFile, steps: usize, rate: f64) -> Result<BenchFigures> {
+/// The filter's figures, and the observations it was timed on (in f64, exactly).
+fn bench_in<T: Real>(
+    file: &ModelFile,
+    steps: usize,
+    rate: f64,
+) -> Result<(BenchFigures, Vec<Vec<f64>>)> {
     let path = Path::new("<bench>");
     let mut filter: HostFilter<T> = file.filter(path)?;
     // Observations: the ensemble-mean trajectory of the observed spaces over 400 samples.
@@ -427,31 +473,71 @@ fn bench_in<T: Real>(file: &ModelFile, steps: usize, rate: f64) -> Result<BenchF
             }
         }
     }
-    let mut times = Vec::with_capacity(steps);
-    let mut k = 0;
-    for _ in 0..steps {
-        if k == t {
-            filter = file.filter(path)?;
-            k = 0;
-        }
-        let start = std::time::Instant::now();
-        let out = filter.step(Some(&rows[k]));
-        times.push(start.elapsed().as_secs_f64() * 1e6);
-        std::hint::black_box(&out);
-        k += 1;
-    }
-    times.sort_by(f64::total_cmp);
-    let step_us = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
-    let p90 = times.get(times.len() * 9 / 10).copied().unwrap_or(f64::NAN);
+    let times = time_steps(
+        steps,
+        &rows,
+        &mut filter,
+        |filter| {
+            *filter = file.filter(path)?;
+            Ok(())
+        },
+        |filter, row| {
+            std::hint::black_box(&filter.step(Some(row)));
+        },
+    )?;
+    let step_us = percentile(&times, 50);
     let h = &file.header;
-    Ok(BenchFigures {
+    let figures = BenchFigures {
         n: h.n as usize,
         e: h.e as usize,
         m: h.m as usize,
         scalar: format!("f{}", T::BYTES * 8),
         step_us,
-        step_us_p90: p90,
+        step_us_p90: percentile(&times, 90),
         steps,
         budget_share: step_us / (1e6 / rate),
-    })
+        ekf_step_us: None,
+        ekf_ratio: None,
+    };
+    let rows = rows
+        .iter()
+        .map(|r| r.iter().map(|v| v.to_f64()).collect())
+        .collect();
+    Ok((figures, rows))
+}
+
+/// Times `steps` calls of `step` on `rows` in turn, restarting the filter (untimed) after the
+/// last row as the firmware does for a new interaction; the times in µs, sorted.
+fn time_steps<F, R>(
+    steps: usize,
+    rows: &[R],
+    filter: &mut F,
+    mut restart: impl FnMut(&mut F) -> Result<()>,
+    mut step: impl FnMut(&mut F, &R),
+) -> Result<Vec<f64>> {
+    let mut times = Vec::with_capacity(steps);
+    let mut k = 0;
+    for _ in 0..steps {
+        if k == rows.len() {
+            restart(filter)?;
+            k = 0;
+        }
+        let Some(row) = rows.get(k) else {
+            break;
+        };
+        let start = std::time::Instant::now();
+        step(filter, row);
+        times.push(start.elapsed().as_secs_f64() * 1e6);
+        k += 1;
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times)
+}
+
+/// The `pct` percentile of sorted `times` (the upper middle for the median).
+fn percentile(times: &[f64], pct: usize) -> f64 {
+    times
+        .get(times.len() * pct / 100)
+        .copied()
+        .unwrap_or(f64::NAN)
 }

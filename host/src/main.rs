@@ -101,6 +101,10 @@ enum Command {
         /// Steps to time.
         #[arg(long, default_value_t = 20_000)]
         steps: usize,
+        /// Also time the project's EKF on the same model and observations (as many steps;
+        /// with --config only).
+        #[arg(long)]
+        ekf: bool,
         /// Also write the figures as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -200,16 +204,28 @@ fn run(args: Args) -> anyhow::Result<()> {
             model,
             config,
             steps,
+            ekf,
             json,
         } => {
             let config = config.map(|c| Config::load(&c)).transpose()?;
-            let f = cli::bench(model.as_deref(), config.as_ref(), steps)?;
+            let f = cli::bench(
+                model.as_deref(),
+                config.as_ref(),
+                steps,
+                ekf.then_some(steps),
+            )?;
             writeln!(
                 out,
                 "N = {}, E = {}, M = {}, {}: median step {:.2} µs (p90 {:.2} µs) over {} steps; {:.2} % of a {:.0} Hz tick",
                 f.n, f.e, f.m, f.scalar, f.step_us, f.step_us_p90, f.steps, f.budget_share * 100.0,
                 1.0 / (f.step_us / f.budget_share / 1e6)
             )?;
+            if let (Some(ekf_us), Some(ratio)) = (f.ekf_step_us, f.ekf_ratio) {
+                writeln!(
+                    out,
+                    "EKF (f64, same model and observations): median step {ekf_us:.2} µs; the EnKF step is {ratio:.1}x faster"
+                )?;
+            }
             if let Some(path) = json {
                 tandem_host::io::write_atomic(&path, serde_json::to_string_pretty(&f)?.as_bytes())?;
             }

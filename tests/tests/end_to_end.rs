@@ -285,3 +285,28 @@ fn intprim_handwriting_heldout_reaches_intprims_enkf_figures() {
     assert!(rmse <= 0.0872, "forecast RMSE {rmse}");
     assert!(phase <= 0.0072, "phase MAE {phase}");
 }
+
+#[test]
+fn bench_reports_the_models_sizes_and_the_ekf_on_the_same_model() {
+    let config = Config::built_in("handwriting").expect("config");
+    let data = datasets::generate("handwriting", datasets::DEFAULT_SEED).expect("data");
+    let model = train(&data.train, &config).expect("train");
+    let f = cli::bench(None, Some(&config), 30, Some(30)).expect("bench");
+    assert_eq!((f.n, f.e, f.m), (model.n(), model.e(), model.m()));
+    assert_eq!(f.scalar, "f32");
+    assert!(f.step_us > 0.0 && f.step_us <= f.step_us_p90);
+    let (ekf, ratio) = (f.ekf_step_us.expect("ekf"), f.ekf_ratio.expect("ratio"));
+    assert!(ekf > 0.0 && (ratio - ekf / f.step_us).abs() < 1e-12);
+
+    // A model file has no training covariance: --ekf is refused, and plain timing works.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("hw.tdm");
+    model.save(&path).expect("save");
+    let err = cli::bench(Some(&path), None, 10, Some(10)).expect_err("--ekf with a model");
+    assert!(
+        matches!(err, Error::Usage(ref m) if m.contains("--config")),
+        "{err}"
+    );
+    let f = cli::bench(Some(&path), None, 10, None).expect("bench a file");
+    assert!(f.ekf_step_us.is_none() && f.step_us > 0.0);
+}
