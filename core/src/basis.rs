@@ -212,6 +212,74 @@ impl<T: Real> Prepared<T> {
     }
 }
 
+impl<T: Real> Prepared<T> {
+    /// As [`Prepared::eval`] at `L` phases at once, `out[l]` for `phases[l]`, bit for bit: the
+    /// same operations per phase, but with the phases side by side, so that the `exp` calls
+    /// and the recurrences (a chain of dependent multiplies per phase) run across the phases
+    /// in vector registers. Each phase's walk outwards takes every step of the longest one;
+    /// the steps a phase does not need are computed and dropped.
+    #[inline]
+    pub fn eval_lanes<const L: usize>(&self, phases: &[T; L], out: &mut [[T; MAX_BASIS]; L]) {
+        let b = &self.basis;
+        let count = usize::from(b.count);
+        if !(4..=MAX_BASIS).contains(&count) {
+            for (&phase, o) in phases.iter().zip(out.iter_mut()) {
+                self.eval(phase, o);
+            }
+            return;
+        }
+        let (step, inv_h, q) = (self.step, self.inv_h, self.q);
+        let mut nearest = [0usize; L];
+        let mut u = [T::ZERO; L];
+        for ((&phase, k), u) in phases.iter().zip(&mut nearest).zip(&mut u) {
+            *k = if step > T::ZERO {
+                ((phase - b.start) / step).round_index().min(count - 1)
+            } else {
+                0
+            };
+            *u = phase - (b.start + step * T::from_usize(*k));
+        }
+        let peak = u.map(|u| (-T::HALF * u * u * inv_h).exp());
+        let up = u.map(|u| (u * step * inv_h - self.half_step_sq).exp());
+        let down = up.map(|up| if up > T::ZERO { q / up } else { T::ZERO });
+        // walk[s][l]: phase l's value s + 1 centres above (ascending) or below its nearest.
+        let mut ascending = [[T::ZERO; L]; MAX_BASIS];
+        let mut descending = [[T::ZERO; L]; MAX_BASIS];
+        for (walk, start) in [(&mut ascending, up), (&mut descending, down)] {
+            let (mut value, mut ratio) = (peak, start);
+            for w in walk.iter_mut().take(count - 1) {
+                for l in 0..L {
+                    value[l] *= ratio[l];
+                    ratio[l] *= q;
+                }
+                *w = value;
+            }
+        }
+        for (l, o) in out.iter_mut().enumerate() {
+            let k = nearest[l];
+            if !(u[l].abs() <= step) {
+                b.eval_direct(phases[l], o);
+                continue;
+            }
+            let (head, tail) = o.split_at_mut(k);
+            let Some((p, above)) = tail.split_first_mut() else {
+                continue;
+            };
+            *p = peak[l];
+            for (o, w) in above.iter_mut().take(count - k - 1).zip(&ascending) {
+                *o = w[l];
+            }
+            for (o, w) in head.iter_mut().rev().zip(&descending) {
+                *o = w[l];
+            }
+            if b.normalized {
+                let sum = o.iter().take(count).fold(T::ZERO, |acc, &v| acc + v);
+                normalise(o, sum, count);
+            }
+        }
+    }
+}
+
 #[inline]
 fn normalise<T: Real>(out: &mut [T], sum: T, count: usize) {
     // Far outside every centre all values underflow; a zero basis row is the honest answer.
@@ -340,5 +408,49 @@ mod tests {
         assert!(Basis::new(3, f64::NAN).validate().is_err());
         assert!(Basis::new(65, 0.1).validate().is_err());
         assert!(Basis::new(3, 0.1).validate().is_ok());
+    }
+
+    #[test]
+    fn lanes_give_the_bits_of_one_phase_at_a_time() {
+        let bases = [
+            Basis::new(13, 0.01f32),
+            Basis::new(9, 0.04),
+            Basis {
+                normalized: true,
+                end: 1.01,
+                ..Basis::new(8, 0.1)
+            },
+            Basis::new(3, 0.05),
+            Basis::new(64, 0.0001),
+        ];
+        for basis in bases {
+            let prepared = basis.prepare();
+            // Centres, midpoints, the ends and past them, and the rounding-edge cases.
+            let mut phases = std::vec::Vec::new();
+            for k in 0..=200 {
+                phases.push(k as f32 / 200.0);
+            }
+            phases.extend([-0.3, 1.4, f32::EPSILON, 1.0 - f32::EPSILON, 0.5 / 12.0]);
+            for chunk in phases.chunks(5) {
+                let mut lanes = [0.0f32; 5];
+                for (l, &p) in lanes.iter_mut().zip(chunk) {
+                    *l = p;
+                }
+                let mut out = [[f32::NAN; MAX_BASIS]; 5];
+                prepared.eval_lanes(&lanes, &mut out);
+                for (l, &p) in lanes.iter().enumerate() {
+                    let mut one = [f32::NAN; MAX_BASIS];
+                    prepared.eval(p, &mut one);
+                    let count = usize::from(basis.count);
+                    for b in 0..count {
+                        assert_eq!(
+                            out[l][b].to_bits(),
+                            one[b].to_bits(),
+                            "{basis:?} at {p}, b {b}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }

@@ -274,7 +274,19 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let present = |d: usize| mask & (1 << d) != 0;
 
         // h(x) for every member: the observed spaces' trajectories at the member's phase.
+        #[cfg(not(target_arch = "arm"))]
+        predictions_lanes(
+            layout,
+            &self.observed,
+            &self.bases,
+            ensemble,
+            innovations,
+            n,
+            m,
+        );
+        #[cfg(target_arch = "arm")]
         let mut phi = [T::ZERO; MAX_BASIS];
+        #[cfg(target_arch = "arm")]
         for (x, h) in ensemble
             .chunks_exact(n)
             .zip(innovations.chunks_exact_mut(m))
@@ -492,27 +504,63 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let mut task_m = Moments::new(dt);
         let mut joint_m = Moments::new(dj);
         let mut mapped_m = Moments::new(mapped_len);
-        let mut phi = [T::ZERO; MAX_BASIS];
         let mut xt = [T::ZERO; MAX_DOFS];
         let mut xj = [T::ZERO; MAX_DOFS];
         let mut xm = [T::ZERO; MAX_DOFS];
         let (dt, dj, mapped_len) = (dt.min(MAX_DOFS), dj.min(MAX_DOFS), mapped_len.min(MAX_DOFS));
-        for x in members {
-            let delta = phase_of(x);
-            phase.add(&[delta]);
+        // One member's outputs from its basis values for the task and joint spaces.
+        let mut add = |x: &[T], phi_t: &[T; MAX_BASIS], phi_j: &[T; MAX_BASIS]| {
+            phase.add(&[phase_of(x)]);
             velocity.add(&[x.get(PHASE_VELOCITY).copied().unwrap_or(T::ZERO)]);
             if let Some(g) = task {
-                space_values(layout, &self.bases, x, g, delta, &mut phi, &mut xt);
+                space_dots(layout, x, g, phi_t, &mut xt);
                 task_m.add(&xt[..dt]);
             }
             if let Some(g) = joint {
-                space_values(layout, &self.bases, x, g, delta, &mut phi, &mut xj);
+                space_dots(layout, x, g, phi_j, &mut xj);
                 joint_m.add(&xj[..dj]);
             }
             if mapped_len > 0 {
                 map_task(layout, x, &xt, dt, &mut xm, mapped_len);
                 mapped_m.add(&xm[..mapped_len]);
             }
+        };
+        let (tb, jb) = (
+            task.and_then(|g| self.bases.get(g)),
+            joint.and_then(|g| self.bases.get(g)),
+        );
+        #[cfg(target_arch = "arm")]
+        {
+            let (mut phi_t, mut phi_j) = ([T::ZERO; MAX_BASIS], [T::ZERO; MAX_BASIS]);
+            for x in members {
+                let delta = phase_of(x);
+                if let Some(basis) = tb {
+                    basis.eval(delta, &mut phi_t);
+                }
+                if let Some(basis) = jb {
+                    basis.eval(delta, &mut phi_j);
+                }
+                add(x, &phi_t, &phi_j);
+            }
+        }
+        #[cfg(not(target_arch = "arm"))]
+        {
+            let mut phi_t = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
+            let mut phi_j = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
+            let n = self.n.max(1);
+            for chunk in self.buffers.ensemble().chunks(n * MEMBER_LANES) {
+                let phases = lane_phases(chunk, n);
+                if let Some(basis) = tb {
+                    basis.eval_lanes(&phases, &mut phi_t);
+                }
+                if let Some(basis) = jb {
+                    basis.eval_lanes(&phases, &mut phi_j);
+                }
+                for ((x, phi_t), phi_j) in chunk.chunks_exact(n).zip(&phi_t).zip(&phi_j) {
+                    add(x, phi_t, phi_j);
+                }
+            }
+            let _ = members;
         }
         let task = task_m.estimate();
         let joint = joint_m.estimate();
@@ -613,6 +661,61 @@ fn map_task<T: Real>(
     }
 }
 
+/// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]).
+#[cfg(not(target_arch = "arm"))]
+const MEMBER_LANES: usize = 8;
+
+/// The phases of the members (N = `n` values each) in `chunk`, 0 for the lanes past its end.
+#[cfg(not(target_arch = "arm"))]
+#[inline]
+fn lane_phases<T: Real>(chunk: &[T], n: usize) -> [T; MEMBER_LANES] {
+    let mut phases = [T::ZERO; MEMBER_LANES];
+    for (p, x) in phases.iter_mut().zip(chunk.chunks_exact(n)) {
+        *p = phase_of(x);
+    }
+    phases
+}
+
+/// h(x) for every member into `h` (M values each), `MEMBER_LANES` members' basis values at a
+/// time: the same values as one member at a time.
+#[cfg(not(target_arch = "arm"))]
+fn predictions_lanes<T: Real>(
+    layout: &Layout<T>,
+    observed: &[ObservedDof],
+    bases: &[Prepared<T>],
+    ensemble: &[T],
+    h: &mut [T],
+    n: usize,
+    m: usize,
+) {
+    let mut phi = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
+    for (chunk, hs) in ensemble
+        .chunks(n * MEMBER_LANES)
+        .zip(h.chunks_mut(m * MEMBER_LANES))
+    {
+        let phases = lane_phases(chunk, n);
+        let mut last_space = u8::MAX;
+        for (d, od) in observed.iter().enumerate() {
+            let Some(space) = layout.spaces.get(usize::from(od.space)) else {
+                continue;
+            };
+            if od.space != last_space {
+                if let Some(basis) = bases.get(usize::from(od.space)) {
+                    basis.eval_lanes(&phases, &mut phi);
+                }
+                last_space = od.space;
+            }
+            let b = usize::from(space.basis.count);
+            let members = chunk.chunks_exact(n).zip(hs.chunks_exact_mut(m));
+            for ((x, hm), phi) in members.zip(&phi) {
+                if let Some(hd) = hm.get_mut(d) {
+                    *hd = dot(phi, x.get(od.offset..od.offset + b).unwrap_or(&[]));
+                }
+            }
+        }
+    }
+}
+
 /// A member's phase (0 for a state too short to hold one, which validation rules out).
 #[inline]
 fn phase_of<T: Real>(x: &[T]) -> T {
@@ -636,10 +739,24 @@ fn space_values<T: Real>(
     phi: &mut [T; MAX_BASIS],
     out: &mut [T; MAX_DOFS],
 ) {
-    let (Some(space), Some(basis)) = (layout.spaces.get(g), bases.get(g)) else {
+    let Some(basis) = bases.get(g) else {
         return;
     };
     basis.eval(phase, phi);
+    space_dots(layout, x, g, phi, out);
+}
+
+/// As [`space_values`] with the basis values at the member's phase already in `phi`.
+fn space_dots<T: Real>(
+    layout: &Layout<T>,
+    x: &[T],
+    g: usize,
+    phi: &[T; MAX_BASIS],
+    out: &mut [T; MAX_DOFS],
+) {
+    let Some(space) = layout.spaces.get(g) else {
+        return;
+    };
     let b = usize::from(space.basis.count).max(1);
     let start = layout.weights_offset(g);
     let weights = x
