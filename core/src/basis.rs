@@ -212,6 +212,31 @@ impl<T: Real> Prepared<T> {
     }
 }
 
+/// Working space of [`Prepared::eval_lanes`]: each phase's walk outwards from its nearest
+/// centre, step by step. Made once and lent to every evaluation (clearing 2 × 64 × `L` values
+/// per evaluation cost more than the evaluation).
+#[derive(Debug)]
+pub struct Walks<T, const L: usize> {
+    ascending: [[T; L]; MAX_BASIS],
+    descending: [[T; L]; MAX_BASIS],
+}
+
+impl<T: Real, const L: usize> Walks<T, L> {
+    /// Zeroed working space.
+    pub fn new() -> Self {
+        Self {
+            ascending: [[T::ZERO; L]; MAX_BASIS],
+            descending: [[T::ZERO; L]; MAX_BASIS],
+        }
+    }
+}
+
+impl<T: Real, const L: usize> Default for Walks<T, L> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl<T: Real> Prepared<T> {
     /// As [`Prepared::eval`] at `L` phases at once, `out[l]` for `phases[l]`, bit for bit: the
     /// same operations per phase, but with the phases side by side, so that the `exp` calls
@@ -219,7 +244,12 @@ impl<T: Real> Prepared<T> {
     /// in vector registers. Each phase's walk outwards takes every step of the longest one;
     /// the steps a phase does not need are computed and dropped.
     #[inline]
-    pub fn eval_lanes<const L: usize>(&self, phases: &[T; L], out: &mut [[T; MAX_BASIS]; L]) {
+    pub fn eval_lanes<const L: usize>(
+        &self,
+        phases: &[T; L],
+        out: &mut [[T; MAX_BASIS]; L],
+        walks: &mut Walks<T, L>,
+    ) {
         let b = &self.basis;
         let count = usize::from(b.count);
         if !(4..=MAX_BASIS).contains(&count) {
@@ -243,9 +273,11 @@ impl<T: Real> Prepared<T> {
         let up = u.map(|u| (u * step * inv_h - self.half_step_sq).exp());
         let down = up.map(|up| if up > T::ZERO { q / up } else { T::ZERO });
         // walk[s][l]: phase l's value s + 1 centres above (ascending) or below its nearest.
-        let mut ascending = [[T::ZERO; L]; MAX_BASIS];
-        let mut descending = [[T::ZERO; L]; MAX_BASIS];
-        for (walk, start) in [(&mut ascending, up), (&mut descending, down)] {
+        let Walks {
+            ascending,
+            descending,
+        } = walks;
+        for (walk, start) in [(&mut *ascending, up), (&mut *descending, down)] {
             let (mut value, mut ratio) = (peak, start);
             for w in walk.iter_mut().take(count - 1) {
                 for l in 0..L {
@@ -266,10 +298,10 @@ impl<T: Real> Prepared<T> {
                 continue;
             };
             *p = peak[l];
-            for (o, w) in above.iter_mut().take(count - k - 1).zip(&ascending) {
+            for (o, w) in above.iter_mut().take(count - k - 1).zip(ascending.iter()) {
                 *o = w[l];
             }
-            for (o, w) in head.iter_mut().rev().zip(&descending) {
+            for (o, w) in head.iter_mut().rev().zip(descending.iter()) {
                 *o = w[l];
             }
             if b.normalized {
@@ -423,6 +455,7 @@ mod tests {
             Basis::new(3, 0.05),
             Basis::new(64, 0.0001),
         ];
+        let mut walks = Walks::new();
         for basis in bases {
             let prepared = basis.prepare();
             // Centres, midpoints, the ends and past them, and the rounding-edge cases.
@@ -437,7 +470,7 @@ mod tests {
                     *l = p;
                 }
                 let mut out = [[f32::NAN; MAX_BASIS]; 5];
-                prepared.eval_lanes(&lanes, &mut out);
+                prepared.eval_lanes(&lanes, &mut out, &mut walks);
                 for (l, &p) in lanes.iter().enumerate() {
                     let mut one = [f32::NAN; MAX_BASIS];
                     prepared.eval(p, &mut one);
