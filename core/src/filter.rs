@@ -6,7 +6,6 @@ use crate::basis::Walks;
 use crate::{
     basis::{Prepared, MAX_BASIS},
     fusion,
-    gaussian::standard_normal,
     layout::{Role, MAX_DOFS, MAX_SPACES, PHASE, PHASE_VELOCITY},
     linalg::{cholesky_in_place, forward_substitute, Square},
     lmo, Buffers, Error, Estimate, Layout, Output, Params, Parts, Pcg32, Real, Status,
@@ -217,6 +216,14 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         );
         let layout = &self.params.layout;
         let (term, order) = (layout.lmo_term_len(), usize::from(layout.lmo_order));
+        let per_member = usize::from(noise.phase > T::ZERO)
+            + usize::from(noise.phase_velocity > T::ZERO)
+            + if order > 0 && noise.lmo > T::ZERO {
+                layout.lmo_len()
+            } else {
+                0
+            };
+        let mut draws = Draws::<T>::new(per_member * self.e);
         for x in ensemble.chunks_exact_mut(self.n.max(1)) {
             let (phase, velocity) = match x {
                 [p, v, ..] => (*p, *v),
@@ -224,13 +231,13 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             };
             let mut next = phase + velocity;
             if noise.phase > T::ZERO {
-                next += noise.phase * standard_normal::<T, R>(&mut self.rng);
+                next += noise.phase * draws.draw(&mut self.rng);
             }
             let next = next.clamp_to(T::ZERO, T::ONE);
             set(x, PHASE, next);
             let mut v = velocity;
             if noise.phase_velocity > T::ZERO {
-                v += noise.phase_velocity * standard_normal::<T, R>(&mut self.rng);
+                v += noise.phase_velocity * draws.draw(&mut self.rng);
             }
             set(x, PHASE_VELOCITY, v.clamp_to(vmin, vmax));
             if order > 0 {
@@ -238,7 +245,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 lmo::taylor_step(terms, term, order, next - phase);
                 if noise.lmo > T::ZERO {
                     for l in terms.iter_mut() {
-                        *l += noise.lmo * standard_normal::<T, R>(&mut self.rng);
+                        *l += noise.lmo * draws.draw(&mut self.rng);
                     }
                 }
             }
@@ -427,11 +434,12 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             *sdd = r.sqrt();
         }
         let mut largest = T::ZERO;
+        let mut draws = Draws::<T>::new(e * (mask & full_mask(m)).count_ones() as usize);
         for h in innovations.chunks_exact_mut(m) {
             let dofs = h.iter_mut().zip(values).zip(mean.iter().zip(&sd));
             for (d, ((v, &y), (&mu, &sdd))) in dofs.enumerate() {
                 if present(d) {
-                    let eps = sdd * standard_normal::<T, R>(&mut self.rng);
+                    let eps = sdd * draws.draw(&mut self.rng);
                     *v = y + eps - (*v + mu);
                     largest = largest.max_of(v.abs());
                 }
@@ -717,6 +725,29 @@ fn predictions_lanes<T: Real>(
                 }
             }
         }
+    }
+}
+
+/// The filter's normal draws: 16 at a time on the host ([`crate::Normals`]), whose quantiles
+/// then run in vectors; one at a time on the board, where a batch would only add stores. The
+/// same values and generator state either way.
+#[cfg(not(target_arch = "arm"))]
+type Draws<T> = crate::Normals<T, 16>;
+
+/// See the host's `Draws`.
+#[cfg(target_arch = "arm")]
+struct Draws<T>(core::marker::PhantomData<T>);
+
+#[cfg(target_arch = "arm")]
+impl<T: Real> Draws<T> {
+    #[inline(always)]
+    fn new(_total: usize) -> Self {
+        Self(core::marker::PhantomData)
+    }
+
+    #[inline(always)]
+    fn draw<R: RngCore + ?Sized>(&mut self, rng: &mut R) -> T {
+        crate::gaussian::standard_normal(rng)
     }
 }
 

@@ -113,6 +113,71 @@ pub fn normal_quantile<T: Real>(p: T) -> T {
     }
 }
 
+/// As [`normal_quantile`] at `L` probabilities, bit for bit: the central formula at every
+/// lane side by side (vectors of Horner steps and divisions on the host), then the lanes in
+/// the tails (5 % of draws) again one by one.
+#[inline]
+pub fn normal_quantiles<T: Real, const L: usize>(p: &[T; L]) -> [T; L] {
+    let t = T::normal_table();
+    let mut out = [T::ZERO; L];
+    for (o, &p) in out.iter_mut().zip(p) {
+        let q = p - T::HALF;
+        let r = q * q;
+        *o = horner6(&t.a, r) * q / (horner5(&t.b, r) * r + T::ONE);
+    }
+    let (low, high) = (t.low, T::ONE - t.low);
+    for (o, &p) in out.iter_mut().zip(p) {
+        if p < low || p > high {
+            *o = normal_quantile(p);
+        }
+    }
+    out
+}
+
+/// A known number of standard normal draws, the same values in the same order as that many
+/// [`standard_normal`] calls, made `L` at a time through [`normal_quantiles`]. Never draws
+/// ahead of what was announced: the generator ends where the calls would have left it.
+#[derive(Debug)]
+pub struct Normals<T, const L: usize> {
+    values: [T; L],
+    next: usize,
+    len: usize,
+    left: usize,
+}
+
+impl<T: Real, const L: usize> Normals<T, L> {
+    /// Ready for `total` draws.
+    pub fn new(total: usize) -> Self {
+        Self {
+            values: [T::ZERO; L],
+            next: 0,
+            len: 0,
+            left: total,
+        }
+    }
+
+    /// The next draw (one at a time past the announced total).
+    #[inline]
+    pub fn draw<R: RngCore + ?Sized>(&mut self, rng: &mut R) -> T {
+        if self.next >= self.len {
+            if self.left == 0 {
+                return standard_normal(rng);
+            }
+            let len = self.left.min(L);
+            let mut p = [T::HALF; L];
+            for p in p.iter_mut().take(len) {
+                *p = T::uniform(rng);
+            }
+            self.values = normal_quantiles(&p);
+            (self.next, self.len) = (0, len);
+            self.left -= len;
+        }
+        let v = self.values.get(self.next).copied().unwrap_or(T::ZERO);
+        self.next += 1;
+        v
+    }
+}
+
 /// One draw from N(0, 1), consuming one uniform from `rng`.
 #[inline]
 pub fn standard_normal<T: Real, R: RngCore + ?Sized>(rng: &mut R) -> T {
@@ -180,6 +245,33 @@ mod tests {
         for w in [0, u32::MAX] {
             let z: f32 = standard_normal(&mut Fixed(w));
             assert!(z.is_finite() && z.abs() < 7.0, "{z}");
+        }
+    }
+
+    #[test]
+    fn batched_draws_equal_one_at_a_time_and_leave_the_generator_alike() {
+        use crate::Pcg32;
+        use rand_core::SeedableRng;
+        for total in [0usize, 1, 15, 16, 17, 100, 1000] {
+            let (mut a, mut b) = (Pcg32::seed_from_u64(7), Pcg32::seed_from_u64(7));
+            let mut batch = Normals::<f32, 16>::new(total);
+            for i in 0..total {
+                let one: f32 = standard_normal(&mut a);
+                assert_eq!(
+                    batch.draw(&mut b).to_bits(),
+                    one.to_bits(),
+                    "draw {i} of {total}"
+                );
+            }
+            assert_eq!(a.next_u64(), b.next_u64(), "generator after {total}");
+            // Past the total: still the same stream.
+            let one: f32 = standard_normal(&mut a);
+            assert_eq!(batch.draw(&mut b).to_bits(), one.to_bits());
+        }
+        // The tails too: every lane's quantile is the scalar one's.
+        let p: [f64; 8] = [1e-12, 0.01, 0.02425, 0.3, 0.5, 0.97575, 0.99, 1.0 - 1e-12];
+        for (q, &p) in normal_quantiles(&p).iter().zip(&p) {
+            assert_eq!(q.to_bits(), normal_quantile(p).to_bits(), "{p}");
         }
     }
 }

@@ -94,7 +94,7 @@ pub use crc32::crc32;
 pub use error::Error;
 pub use filter::Filter;
 pub use fusion::{fuse, fuse_dof};
-pub use gaussian::{normal_quantile, standard_normal, NormalTable};
+pub use gaussian::{normal_quantile, normal_quantiles, standard_normal, NormalTable, Normals};
 pub use layout::{Layout, Role, Space, MAX_DOFS, MAX_ORDER, MAX_SPACES, PHASE, PHASE_VELOCITY};
 pub use lmo::taylor_step;
 pub use output::{Estimate, Output, Status};

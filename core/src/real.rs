@@ -111,10 +111,28 @@ pub trait Real:
     fn abs_max(values: &[Self]) -> Self;
 }
 
-/// [`Real::abs_max`] for a float type `$t` whose bits are `$u`: four independent lanes (one
-/// vector on the host; on the board they and the loads fit the registers, where eight spilled).
+/// [`Real::abs_max`] for a float type `$t` whose bits are `$u`: four independent lanes on the
+/// board (they and the loads fit the registers, where eight spilled), sixteen on the host (its
+/// widest vectors). The maximum of integers is the same in any order.
 macro_rules! abs_max {
     ($t:ty, $u:ty) => {
+        #[cfg(not(target_arch = "arm"))]
+        fn abs_max(values: &[$t]) -> $t {
+            const MAGNITUDE: $u = <$u>::MAX >> 1;
+            let mut lanes: [$u; 16] = [0; 16];
+            let chunks = values.chunks_exact(16);
+            let tail = chunks
+                .remainder()
+                .iter()
+                .fold(0, |acc: $u, &v| acc.max(v.to_bits() & MAGNITUDE));
+            for chunk in chunks {
+                for (l, &v) in lanes.iter_mut().zip(chunk) {
+                    *l = (*l).max(v.to_bits() & MAGNITUDE);
+                }
+            }
+            <$t>::from_bits(lanes.iter().fold(tail, |acc, &l| acc.max(l)))
+        }
+        #[cfg(target_arch = "arm")]
         fn abs_max(values: &[$t]) -> $t {
             const MAGNITUDE: $u = <$u>::MAX >> 1;
             let m = |v: $t| v.to_bits() & MAGNITUDE;
@@ -282,7 +300,7 @@ mod tests {
 
     #[test]
     fn abs_max_gives_the_bits_of_one_running_maximum_and_nan_for_any_nan() {
-        let values: [f32; 21] = core::array::from_fn(|i| {
+        let values: [f32; 41] = core::array::from_fn(|i| {
             let v = (i as f32 * 0.37 - 3.1) * if i % 3 == 0 { -1.0 } else { 1.0 };
             if i == 17 {
                 f32::NEG_INFINITY
