@@ -79,10 +79,11 @@ impl<T: Real> Basis<T> {
     ///
     /// With evenly spaced centres, neighbouring values differ by a ratio that itself changes by
     /// a constant factor: φ_{b+1} = φ_b·r_b, r_{b+1} = r_b·q with q = exp(−Δc²/h). Starting at
-    /// the centre nearest the phase and walking outwards needs three `exp` calls per
-    /// evaluation instead of one per function (13 for the observed space of `ur5`), and stays
-    /// exact to a few ulp per step: every factor is ≤ 1, so nothing overflows, and a value that
-    /// underflows to 0 is followed only by smaller ones.
+    /// the centre nearest the phase and walking outwards needs two `exp` calls per evaluation
+    /// ([`Real::exp_basis`]: the value there and the first ratio upwards; the first ratio
+    /// downwards is q over it) instead of one per function (13 for the observed space of
+    /// `ur5`), and stays exact to a few ulp per step: every factor is ≤ 1, so nothing
+    /// overflows, and a value that underflows to 0 is followed only by smaller ones.
     #[inline]
     pub fn eval(&self, phase: T, out: &mut [T]) {
         self.prepare().eval(phase, out);
@@ -102,7 +103,7 @@ impl<T: Real> Basis<T> {
             basis: *self,
             step,
             inv_h,
-            q: (-step * step * inv_h).exp(),
+            q: (-step * step * inv_h).exp_basis(),
             half_step_sq: T::HALF * step * step * inv_h,
         }
     }
@@ -188,9 +189,12 @@ impl<T: Real> Prepared<T> {
         let Some((peak, above)) = tail.split_first_mut() else {
             return;
         };
-        *peak = (-T::HALF * u * u * inv_h).exp();
+        *peak = (-T::HALF * u * u * inv_h).exp_basis();
         let q = self.q;
-        let up = (u * step * inv_h - self.half_step_sq).exp();
+        // (u − Δc/2)·Δc/h: ≤ 0 up to rounding while the nearest centre is the phase's own, up to
+        // Δc²/(2h) past the last centre (u up to Δc), where only q / up is used. exp_basis is
+        // exact to an ulp up to 88 and gives e^88 beyond, where Δc²/h > 176 makes q 0 anyway.
+        let up = (u * step * inv_h - self.half_step_sq).exp_basis();
         let mut value = *peak;
         let mut ratio = up;
         for o in above.iter_mut().take(count - nearest - 1) {

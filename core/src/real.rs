@@ -9,7 +9,9 @@ use serde::{de::DeserializeOwned, Serialize};
 /// A floating-point scalar. Implemented for `f32` and `f64` only.
 ///
 /// Every transcendental goes through `libm` so that the host and the board compute the same bits
-/// (STYLE.md §6): `f32::exp` from `std` may use another backend.
+/// (STYLE.md §6): `f32::exp` from `std` may use another backend. The one exception,
+/// [`Real::exp_basis`] for `f32`, is our own code in plain `+ − ×`, which gives the same bits
+/// everywhere as well.
 pub trait Real:
     Copy
     + Default
@@ -58,6 +60,13 @@ pub trait Real:
     fn to_f64(self) -> f64;
     /// `e^self` through libm.
     fn exp(self) -> Self;
+    /// `e^self` for the basis functions' recurrence ([`crate::Prepared`]), which calls it twice
+    /// per evaluation. `f64`: libm's `exp`. `f32`: our own, branch-free and in plain `+ − ×`
+    /// (so the host and the board compute the same bits, as with libm), cheaper than libm's
+    /// `expf` on both: at most 1 ulp from the correctly rounded value and monotone on
+    /// [−87.33, 88]; below, a subnormal within 1 ulp down to −87.68, then 0; above 88, e^88
+    /// (never ∞).
+    fn exp_basis(self) -> Self;
     /// Natural logarithm through libm.
     fn ln(self) -> Self;
     /// Square root (IEEE-754 correctly rounded on every target).
@@ -165,6 +174,10 @@ impl Real for f32 {
         libm::expf(self)
     }
     #[inline]
+    fn exp_basis(self) -> Self {
+        exp_f32(self)
+    }
+    #[inline]
     fn ln(self) -> Self {
         libm::logf(self)
     }
@@ -237,6 +250,10 @@ impl Real for f64 {
         libm::exp(self)
     }
     #[inline]
+    fn exp_basis(self) -> Self {
+        libm::exp(self)
+    }
+    #[inline]
     fn ln(self) -> Self {
         libm::log(self)
     }
@@ -276,9 +293,135 @@ impl Real for f64 {
     }
 }
 
+/// [`Real::exp_basis`] for `f32`: with k the integer nearest x·log₂e, e^x = 2^k·e^r where
+/// r = x − k·ln 2, |r| ≤ ln 2/2 (a hair more where x·log₂e rounds across a half).
+#[inline]
+fn exp_f32(x: f32) -> f32 {
+    // Adding 1.5·2^23 rounds t to an integer (to nearest) held in the low mantissa bits:
+    // bits(t + SHIFT) = bits(SHIFT) + k for |t| < 2^22. No float-to-int conversion, whose
+    // saturation costs compares on x86-64.
+    const SHIFT: f32 = 12_582_912.0;
+    // ln 2 to 16 bits after the point (15 significant: k·LN2_HI is exact for |k| < 2^9), and
+    // the rest (Cody–Waite).
+    const LN2_HI: f32 = 45_426.0 / 65_536.0;
+    const LN2_LO: f32 = (core::f64::consts::LN_2 - 45_426.0 / 65_536.0) as f32;
+    // Minimax for e^r on |r| ≤ 0.3466 with 1 + r fixed, fitted to the error in ulps (twice
+    // the weight for r < 0, where the result's ulp is half as large): 0.04 ulp before
+    // rounding. Degree 5 cannot do better than 1.05 ulp, 2.3 after rounding.
+    const P2: f32 = 0.499_999_9;
+    const P3: f32 = 0.166_665_2;
+    const P4: f32 = 0.041_669_086;
+    const P5: f32 = 0.008_368_853;
+    const P6: f32 = 0.001_378_039_4;
+    let shifted = x * core::f32::consts::LOG2_E + SHIFT;
+    let k = shifted - SHIFT;
+    // x − k·LN2_HI is exact (Sterbenz: the two are within a factor 2 of each other, or k = 0).
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // Estrin's scheme: its longest chain is 4 multiply-adds and an add, not Horner's 6
+    // multiply-adds (the latency that bounds the basis on the host), and on the board it is 9
+    // instructions, not 12 (Horner copies each constant into the register a
+    // multiply-accumulate overwrites). Adding the 1 last keeps the rounding error under 1 ulp.
+    let r2 = r * r;
+    let p = 1.0 + (r + r2 * ((P2 + r * P3) + r2 * ((P4 + r * P5) + r2 * P6)));
+    // 2^k from k + 127 in the exponent field: the shift by 23 also drops bits(SHIFT)'s own
+    // exponent and high mantissa bits, leaving (k + 127) mod 2^9, which is k + 127 for
+    // x ∈ [−88, 88]; from −87.68 down k = −127 and 2^k is +0.
+    let two_k = f32::from_bits(shifted.to_bits().wrapping_add(127) << 23);
+    let y = p * two_k;
+    // Outside [−88, 88] k leaves the exponent field (and past |t| ≥ 2^22 the shift fails):
+    // 0 below, e^88 above. Selected last, off the dependency chain a clamp of x would join.
+    let y = if x < -88.0 { 0.0 } else { y };
+    if x > 88.0 {
+        1.651_636_3e38
+    } else {
+        y
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Largest distance in ulps of [`Real::exp_basis`] (f32) from the correctly rounded e^x
+    /// (libm's f64 `exp` rounded), subnormal results included: what an exhaustive sweep of
+    /// [−87.68, 88] measured (`exp_basis_is_within_an_ulp_everywhere`).
+    const EXP_BASIS_MAX_ULPS: u32 = 1;
+
+    /// Asserts `exp_f32(x)` within [`EXP_BASIS_MAX_ULPS`] of e^x, and returns it.
+    fn checked_exp(x: f32) -> f32 {
+        let got = exp_f32(x);
+        let want = libm::exp(f64::from(x)) as f32;
+        let ulps = got.to_bits().abs_diff(want.to_bits());
+        assert!(
+            ulps <= EXP_BASIS_MAX_ULPS,
+            "exp({x:e}) = {got:e}, not {want:e}: {ulps} ulps"
+        );
+        got
+    }
+
+    #[test]
+    fn exp_basis_is_within_an_ulp_and_falls_with_the_argument() {
+        // Every 2^−12 (exact in f32) over [−87, 0]: falling from step to step.
+        let mut last = checked_exp(0.0);
+        for i in 1..=87 * 4096 {
+            let y = checked_exp(-(i as f32) / 4096.0);
+            assert!(
+                y < last,
+                "exp(-{i}/4096) = {y:e} not below the previous {last:e}"
+            );
+            last = y;
+        }
+        // Around every switch of k, (k + ½)·ln 2: the next floats along, falling (rising past 0)
+        // where the reduction changes sides.
+        for k in -126i32..=126 {
+            let mid = ((f64::from(k) + 0.5) * core::f64::consts::LN_2) as f32;
+            let mut last = checked_exp(f32::from_bits(mid.to_bits() - 8));
+            for d in -7..=8 {
+                let y = checked_exp(f32::from_bits(mid.to_bits().wrapping_add_signed(d)));
+                let wrong_way = if mid < 0.0 { y > last } else { y < last };
+                assert!(!wrong_way, "k {k}, {d}: {y:e} after {last:e}");
+                last = y;
+            }
+        }
+        // The smallest arguments, both signs, the positive side, and subnormal results.
+        for x in [
+            1e-30, -1e-30, -0.0, 1e-7, -1e-7, 0.5, 1.0, 10.0, 44.0, 87.0, 88.0,
+        ] {
+            checked_exp(x);
+        }
+        for x in [-87.34, -87.4, -87.5, -87.6, -87.683] {
+            assert!(checked_exp(x) > 0.0, "{x}");
+        }
+        // Below −87.68 (e^x < 0.71·2^−126) 0, never garbage; above 88 e^88, never ∞.
+        for x in [-87.684, -88.5, -100.0, f32::MIN, f32::NEG_INFINITY] {
+            assert_eq!(exp_f32(x).to_bits(), 0, "{x}");
+        }
+        for x in [88.5, 1e30, f32::MAX, f32::INFINITY] {
+            assert_eq!(exp_f32(x), exp_f32(88.0), "{x}");
+        }
+    }
+
+    /// Every f32 in [−87.68, 88], ~2.2·10⁹ arguments, in order: within
+    /// [`EXP_BASIS_MAX_ULPS`] and monotone. About a minute in a release build (`cargo test
+    /// --release -p tandem-core -- --ignored`).
+    #[test]
+    #[ignore]
+    fn exp_basis_is_within_an_ulp_everywhere() {
+        // From −0 down, then from +0 up: e^x falls, then rises.
+        let down = (0x8000_0000..=(-87.683_12f32).to_bits()).map(|b| (b, true));
+        let up = (0..=88.0f32.to_bits()).map(|b| (b, false));
+        let mut last = f32::NAN;
+        for (bits, falling) in down.chain(up) {
+            let y = checked_exp(f32::from_bits(bits));
+            let wrong_way = if falling { y > last } else { y < last };
+            assert!(
+                !wrong_way,
+                "{:e}: {y:e} after {last:e}",
+                f32::from_bits(bits)
+            );
+            last = y;
+        }
+    }
 
     #[test]
     fn abs_max_gives_the_bits_of_one_running_maximum_and_nan_for_any_nan() {
