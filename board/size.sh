@@ -8,6 +8,8 @@
 #   board/size.sh --no-build         report on the image already built
 #   board/size.sh --instructions     also count instructions per tick and per filter step in
 #                                    the emulated run (emulate.py without --no-count: ~1 minute)
+#   board/size.sh --deny-over-budget as --instructions, and fail when the largest step is over
+#                                    issue 7's 300,000 instructions
 #
 # Needs only cargo and python3 (the ELF is parsed with Python's standard library). Where the
 # `unicorn` Python package is installed, the image is also run (emulate.py) and the stack
@@ -21,6 +23,7 @@ for a in "$@"; do
     case "$a" in
         --no-build) build=0 ;;
         --instructions) count= ;;
+        --deny-over-budget) count=--deny-over-budget ;;
         *) args+=("$a") ;;
     esac
 done
