@@ -672,9 +672,11 @@ fn map_task<T: Real>(
     }
 }
 
-/// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]).
+/// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]). Eight were
+/// about 5 % faster on an AVX-512 machine but took the loop's stack from 12 KiB to 24–32 KiB
+/// (firmware-sim's stack test).
 #[cfg(not(target_arch = "arm"))]
-const MEMBER_LANES: usize = 8;
+const MEMBER_LANES: usize = 4;
 
 /// The phases of the members (N = `n` values each) in `chunk`, 0 for the lanes past its end.
 #[cfg(not(target_arch = "arm"))]
