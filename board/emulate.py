@@ -524,6 +524,12 @@ if not args.no_count:
         f"; in Firmware::tick ({copies(tick)}, callees included) {spread(tick.entries)}"
         if tick.entries else ""))
     steps = [n for n in step.per_tick if n] or step.entries
+    # Each tick enters Firmware::tick once; more entries mean the code layout fooled the
+    # tracking, and then the per-tick split of the steps is wrong too (it halved them once).
+    split = partial or not tick.entries or len(tick.entries) == ticks
+    if not split:
+        print(f"  warning: Firmware::tick was entered {len(tick.entries):,} times in {ticks:,} "
+              "ticks: the per-tick and per-step figures below are not to be trusted")
     if steps:
         worst = max(steps)
         mean = sum(steps) / len(steps)
@@ -563,10 +569,15 @@ if not args.no_count:
         print(f"  cross-check, the Cortex-M4 TRM cycle counts over this mix (zero wait states; "
               f"load 2, VMLA 3, taken branch 3): CPI {model_cpi:.2f}, max {cycles:,.0f} = "
               f"{ms(cycles):.2f} ms ({ms(cycles) / period:.0%} of the tick)")
+        if not split:
+            # Judged on the whole run per tick instead: boot and halt included, an upper bound.
+            worst = -(-total // max(ticks, 1))
         within = worst <= args.budget
         print(f"budget (issue 7): at most {args.budget:,} instructions per step "
               f"({ms(args.budget * args.cpi):.2f} ms at CPI {args.cpi:g}): largest step "
-              f"{worst:,} = {worst / args.budget:.2f} x budget: {'yes' if within else 'NO'}")
+              + (f"{worst:,}" if split else
+                 f"not isolated, the whole run per tick {worst:,} (an upper bound)")
+              + f" = {worst / args.budget:.2f} x budget: {'yes' if within else 'NO'}")
         if args.deny_over_budget and not within:
             ok = False
     else:
