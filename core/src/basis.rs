@@ -166,35 +166,58 @@ impl<T: Real> Prepared<T> {
         &self.basis
     }
 
-    /// As [`Basis::eval`], bit for bit.
+    /// The centre nearest `phase` among the first `count` (≥ 1), and the phase's offset u from
+    /// it. The walk from there is exact while |u| ≤ Δc ([`Prepared::walkable`]).
     #[inline]
-    pub fn eval(&self, phase: T, out: &mut [T]) {
-        let b = &self.basis;
-        let count = usize::from(b.count).min(out.len());
-        let step = self.step;
-        let nearest = if step > T::ZERO {
-            ((phase - b.start) / step)
+    fn nearest(&self, phase: T, count: usize) -> (usize, T) {
+        let (start, step) = (self.basis.start, self.step);
+        let k = if step > T::ZERO {
+            ((phase - start) / step)
                 .round_index()
                 .min(count.saturating_sub(1))
         } else {
             0
         };
-        let u = phase - (b.start + step * T::from_usize(nearest));
-        if count < 4 || count < usize::from(b.count) || !(u.abs() <= step) {
+        (k, phase - (start + step * T::from_usize(k)))
+    }
+
+    /// Whether the walk from the nearest centre serves offset `u` (else one `exp` per function).
+    #[inline]
+    fn walkable(&self, u: T) -> bool {
+        u.abs() <= self.step
+    }
+
+    /// The walk's starts at offset `u`: the value at the nearest centre and the first ratios
+    /// upwards and downwards.
+    #[inline]
+    fn starts(&self, u: T) -> (T, T, T) {
+        let inv_h = self.inv_h;
+        let peak = (-T::HALF * u * u * inv_h).exp_basis();
+        // (u − Δc/2)·Δc/h: ≤ 0 up to rounding while the nearest centre is the phase's own, up to
+        // Δc²/(2h) past the last centre (u up to Δc), where only q / up is used. exp_basis is
+        // exact to an ulp up to 88 and gives e^88 beyond, where Δc²/h > 176 makes q 0 anyway.
+        let up = (u * self.step * inv_h - self.half_step_sq).exp_basis();
+        let down = if up > T::ZERO { self.q / up } else { T::ZERO };
+        (peak, up, down)
+    }
+
+    /// As [`Basis::eval`], bit for bit.
+    #[inline]
+    pub fn eval(&self, phase: T, out: &mut [T]) {
+        let b = &self.basis;
+        let count = usize::from(b.count).min(out.len());
+        let (nearest, u) = self.nearest(phase, count);
+        if count < 4 || count < usize::from(b.count) || !self.walkable(u) {
             b.eval_direct(phase, out);
             return;
         }
-        let inv_h = self.inv_h;
         let (head, tail) = out.split_at_mut(nearest);
         let Some((peak, above)) = tail.split_first_mut() else {
             return;
         };
-        *peak = (-T::HALF * u * u * inv_h).exp_basis();
+        let (first, up, down) = self.starts(u);
+        *peak = first;
         let q = self.q;
-        // (u − Δc/2)·Δc/h: ≤ 0 up to rounding while the nearest centre is the phase's own, up to
-        // Δc²/(2h) past the last centre (u up to Δc), where only q / up is used. exp_basis is
-        // exact to an ulp up to 88 and gives e^88 beyond, where Δc²/h > 176 makes q 0 anyway.
-        let up = (u * step * inv_h - self.half_step_sq).exp_basis();
         let mut value = *peak;
         let mut ratio = up;
         for o in above.iter_mut().take(count - nearest - 1) {
@@ -203,7 +226,7 @@ impl<T: Real> Prepared<T> {
             *o = value;
         }
         let mut value = *peak;
-        let mut ratio = if up > T::ZERO { q / up } else { T::ZERO };
+        let mut ratio = down;
         for o in head.iter_mut().rev() {
             value *= ratio;
             ratio *= q;
@@ -262,20 +285,16 @@ impl<T: Real> Prepared<T> {
             }
             return;
         }
-        let (step, inv_h, q) = (self.step, self.inv_h, self.q);
+        let q = self.q;
         let mut nearest = [0usize; L];
         let mut u = [T::ZERO; L];
         for ((&phase, k), u) in phases.iter().zip(&mut nearest).zip(&mut u) {
-            *k = if step > T::ZERO {
-                ((phase - b.start) / step).round_index().min(count - 1)
-            } else {
-                0
-            };
-            *u = phase - (b.start + step * T::from_usize(*k));
+            (*k, *u) = self.nearest(phase, count);
         }
-        let peak = u.map(|u| (-T::HALF * u * u * inv_h).exp_basis());
-        let up = u.map(|u| (u * step * inv_h - self.half_step_sq).exp_basis());
-        let down = up.map(|up| if up > T::ZERO { q / up } else { T::ZERO });
+        let (mut peak, mut up, mut down) = ([T::ZERO; L], [T::ZERO; L], [T::ZERO; L]);
+        for l in 0..L {
+            (peak[l], up[l], down[l]) = self.starts(u[l]);
+        }
         // walk[s][l]: phase l's value s + 1 centres above (ascending) or below its nearest.
         let Walks {
             ascending,
@@ -293,7 +312,7 @@ impl<T: Real> Prepared<T> {
         }
         for (l, o) in out.iter_mut().enumerate() {
             let k = nearest[l];
-            if !(u[l].abs() <= step) {
+            if !self.walkable(u[l]) {
                 b.eval_direct(phases[l], o);
                 continue;
             }
