@@ -71,7 +71,6 @@ pub(crate) static TABLE_F32: NormalTable<f32> = table!(f32);
 /// f64 coefficients.
 pub(crate) static TABLE_F64: NormalTable<f64> = table!(f64);
 
-/// Horner evaluation of `coeffs[0]·x^(k-1) + … + coeffs[k-1]`.
 /// c₀xⁿ⁻¹ + … + cₙ₋₁ by Horner's rule, written out: the board's `opt-level = "s"` keeps a
 /// loop over the coefficients otherwise. The first step, 0·x + c₀, is c₀ for every finite x, so
 /// these give the bits of the fold from zero.
@@ -95,8 +94,7 @@ fn horner4<T: Real>(c: &[T; 4], x: T) -> T {
 pub fn normal_quantile<T: Real>(p: T) -> T {
     let t = T::normal_table();
     let low = t.low;
-    let high = T::ONE - low;
-    if p < low || p > high {
+    if in_tails(t, p) {
         let tail = if p < low { p } else { T::ONE - p };
         let two = T::ONE + T::ONE;
         let q = (-two * tail.ln()).sqrt();
@@ -107,10 +105,22 @@ pub fn normal_quantile<T: Real>(p: T) -> T {
             -x
         }
     } else {
-        let q = p - T::HALF;
-        let r = q * q;
-        horner6(&t.a, r) * q / (horner5(&t.b, r) * r + T::ONE)
+        central(t, p)
     }
+}
+
+/// Whether `p` is in a tail (below `low` or above 1 − `low`), where the quantile takes a `ln`.
+#[inline]
+fn in_tails<T: Real>(t: &NormalTable<T>, p: T) -> bool {
+    p < t.low || p > T::ONE - t.low
+}
+
+/// The quantile's central branch (p within [low, 1 − low]).
+#[inline]
+fn central<T: Real>(t: &NormalTable<T>, p: T) -> T {
+    let q = p - T::HALF;
+    let r = q * q;
+    horner6(&t.a, r) * q / (horner5(&t.b, r) * r + T::ONE)
 }
 
 /// As [`normal_quantile`] at `L` probabilities, bit for bit: the central formula at every
@@ -121,13 +131,10 @@ pub fn normal_quantiles<T: Real, const L: usize>(p: &[T; L]) -> [T; L] {
     let t = T::normal_table();
     let mut out = [T::ZERO; L];
     for (o, &p) in out.iter_mut().zip(p) {
-        let q = p - T::HALF;
-        let r = q * q;
-        *o = horner6(&t.a, r) * q / (horner5(&t.b, r) * r + T::ONE);
+        *o = central(t, p);
     }
-    let (low, high) = (t.low, T::ONE - t.low);
     for (o, &p) in out.iter_mut().zip(p) {
-        if p < low || p > high {
+        if in_tails(t, p) {
             *o = normal_quantile(p);
         }
     }
