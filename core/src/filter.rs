@@ -497,7 +497,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
     /// given status and innovation figure.
     pub fn estimate(&self, status: Status, nis: T) -> Output<T> {
         let layout = &self.params.layout;
-        let members = self.buffers.ensemble().chunks_exact(self.n.max(1));
+        let (ensemble, n) = (self.buffers.ensemble(), self.n.max(1));
         let task = layout.task();
         let joint = layout.joint();
         let dt = task
@@ -542,7 +542,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         #[cfg(target_arch = "arm")]
         {
             let (mut phi_t, mut phi_j) = ([T::ZERO; MAX_BASIS], [T::ZERO; MAX_BASIS]);
-            for x in members {
+            for x in ensemble.chunks_exact(n) {
                 let delta = phase_of(x);
                 if let Some(basis) = tb {
                     basis.eval(delta, &mut phi_t);
@@ -558,8 +558,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             let mut phi_t = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
             let mut phi_j = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
             let mut walks = Walks::new();
-            let n = self.n.max(1);
-            for chunk in self.buffers.ensemble().chunks(n * MEMBER_LANES) {
+            for chunk in ensemble.chunks(n * MEMBER_LANES) {
                 let phases = lane_phases(chunk, n);
                 if let Some(basis) = tb {
                     basis.eval_lanes(&phases, &mut phi_t, &mut walks);
@@ -571,7 +570,6 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                     add(x, phi_t, phi_j);
                 }
             }
-            let _ = members;
         }
         let task = task_m.estimate();
         let joint = joint_m.estimate();
@@ -1030,6 +1028,9 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
 /// State entries per block of the host's passes over the ensemble: wide enough for 256- and
 /// 512-bit registers, which the board's 4- and 8-entry blocks leave idle. Every entry's
 /// arithmetic is the same whatever the block, so the host and the board agree bit for bit.
+/// The board keeps its own written-out blocks: the generic passes below at W = 4 and 8 took
+/// its replay from 297k to 517k instructions per tick (`opt-level = "s"` keeps their loops
+/// over the block).
 #[cfg(not(target_arch = "arm"))]
 const WIDE: usize = 16;
 
