@@ -518,20 +518,24 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let mut xj = [T::ZERO; MAX_DOFS];
         let mut xm = [T::ZERO; MAX_DOFS];
         let (dt, dj, mapped_len) = (dt.min(MAX_DOFS), dj.min(MAX_DOFS), mapped_len.min(MAX_DOFS));
+        let (tw, jw) = (
+            task.and_then(|g| SpaceWeights::of(layout, g)),
+            joint.and_then(|g| SpaceWeights::of(layout, g)),
+        );
         // One member's outputs from its basis values for the task and joint spaces.
         let mut add = |x: &[T], phi_t: &[T; MAX_BASIS], phi_j: &[T; MAX_BASIS]| {
             phase.add(&[phase_of(x)]);
             velocity.add(&[x.get(PHASE_VELOCITY).copied().unwrap_or(T::ZERO)]);
-            if let Some(g) = task {
-                space_dots(layout, x, g, phi_t, &mut xt);
+            if let Some(w) = tw {
+                w.dots(x, phi_t, &mut xt);
                 task_m.add(&xt[..dt]);
             }
-            if let Some(g) = joint {
-                space_dots(layout, x, g, phi_j, &mut xj);
+            if let Some(w) = jw {
+                w.dots(x, phi_j, &mut xj);
                 joint_m.add(&xj[..dj]);
             }
             if mapped_len > 0 {
-                map_task(layout, x, &xt, dt, &mut xm, mapped_len);
+                map_task(x, &xt, dt, &mut xm, mapped_len);
                 mapped_m.add(&xm[..mapped_len]);
             }
         };
@@ -627,7 +631,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             let delta = phase_of(x);
             space_values(layout, &self.bases, x, tg, delta, &mut phi, &mut xt);
             space_values(layout, &self.bases, x, jg, delta, &mut phi, &mut xj);
-            map_task(layout, x, &xt, dt, &mut xm, dj);
+            map_task(x, &xt, dt, &mut xm, dj);
             for i in 0..dj {
                 for j in 0..dj {
                     cov[i][j] += (xj[i] - mu[i]) * (xj[j] - mu[j]);
@@ -649,15 +653,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
 
 /// eq. 33: ξ^J* = L ξ^T with the member's current L (the first LMO term, `len`×`dt`,
 /// column-major).
-fn map_task<T: Real>(
-    layout: &Layout<T>,
-    x: &[T],
-    xt: &[T; MAX_DOFS],
-    dt: usize,
-    out: &mut [T; MAX_DOFS],
-    len: usize,
-) {
-    let _ = layout;
+fn map_task<T: Real>(x: &[T], xt: &[T; MAX_DOFS], dt: usize, out: &mut [T; MAX_DOFS], len: usize) {
     let l = x
         .get(PHASE_VELOCITY + 1..PHASE_VELOCITY + 1 + len * dt)
         .unwrap_or(&[]);
@@ -789,16 +785,39 @@ fn space_dots<T: Real>(
     phi: &[T; MAX_BASIS],
     out: &mut [T; MAX_DOFS],
 ) {
-    let Some(space) = layout.spaces.get(g) else {
-        return;
-    };
-    let b = usize::from(space.basis.count).max(1);
-    let start = layout.weights_offset(g);
-    let weights = x
-        .get(start..start + b * usize::from(space.dofs))
-        .unwrap_or(&[]);
-    for (o, w) in out.iter_mut().zip(weights.chunks_exact(b)) {
-        *o = dot(phi, w);
+    if let Some(weights) = SpaceWeights::of(layout, g) {
+        weights.dots(x, phi, out);
+    }
+}
+
+/// Where a space's weights sit in a member, and their shape: looked up once per pass over the
+/// members (the layout walk it takes had cost more per member than the space's dots).
+#[derive(Clone, Copy)]
+struct SpaceWeights {
+    start: usize,
+    basis: usize,
+    dofs: usize,
+}
+
+impl SpaceWeights {
+    fn of<T: Real>(layout: &Layout<T>, g: usize) -> Option<Self> {
+        let space = layout.spaces.get(g)?;
+        Some(Self {
+            start: layout.weights_offset(g),
+            basis: usize::from(space.basis.count).max(1),
+            dofs: usize::from(space.dofs),
+        })
+    }
+
+    /// The space's value in every dof at the member's phase: `out[d]` = φ·w_d of member `x`.
+    #[inline]
+    fn dots<T: Real>(&self, x: &[T], phi: &[T; MAX_BASIS], out: &mut [T; MAX_DOFS]) {
+        let weights = x
+            .get(self.start..self.start + self.basis * self.dofs)
+            .unwrap_or(&[]);
+        for (o, w) in out.iter_mut().zip(weights.chunks_exact(self.basis)) {
+            *o = dot(phi, w);
+        }
     }
 }
 

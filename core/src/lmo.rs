@@ -3,38 +3,58 @@
 use crate::Real;
 
 /// Advances the LMO terms ℓ = [L, L', L'', …] (each `term` entries, `order` terms) by a phase
-/// step `delta`: L^(k) ← Σ_i L^(k+i) Δ^i / i!. Updating the lowest term first is safe in
-/// place: term k reads only terms ≥ k, which are still the old values.
+/// step `delta`:
+/// L^(k) ← Σ_i L^(k+i) Δ^i / i!. Updating the lowest term first is safe in place: term k reads
+/// only terms ≥ k, which are still the old values.
 pub fn taylor_step<T: Real>(terms: &mut [T], term: usize, order: usize, delta: T) {
-    if term == 0 {
+    if term == 0 || order < 2 {
         return;
     }
-    for k in 0..order {
+    for k in 0..order - 1 {
         let Some((head, tail)) = terms.split_at_mut_checked((k + 1) * term) else {
             return;
         };
         let Some(target) = head.get_mut(k * term..) else {
             return;
         };
-        let mut coeff = T::ONE;
+        // Δ^i / i! as the running product Δ/1 · Δ/2 · …, whose first factor is Δ itself (1·Δ/1
+        // is Δ exactly).
+        let mut coeff = delta;
         for (i, higher) in tail.chunks_exact(term).take(order - k - 1).enumerate() {
-            coeff = coeff * delta / T::from_usize(i + 1);
-            // Four entries a pass (each entry's own sum is unchanged): the board's
-            // `opt-level = "s"` would pay the loop's overhead on every one.
-            let mut targets = target.chunks_exact_mut(4);
-            let mut highers = higher.chunks_exact(4);
-            for (t, h) in (&mut targets).zip(&mut highers) {
-                if let ([t0, t1, t2, t3], &[h0, h1, h2, h3]) = (t, h) {
-                    *t0 += coeff * h0;
-                    *t1 += coeff * h1;
-                    *t2 += coeff * h2;
-                    *t3 += coeff * h3;
-                }
+            if i > 0 {
+                coeff = coeff * delta / T::from_usize(i + 1);
             }
-            for (t, &h) in targets.into_remainder().iter_mut().zip(highers.remainder()) {
-                *t += coeff * h;
-            }
+            add_scaled(target, coeff, higher);
         }
+    }
+}
+
+/// t ← t + c·h, entry by entry.
+#[cfg(not(target_arch = "arm"))]
+#[inline]
+fn add_scaled<T: Real>(target: &mut [T], c: T, higher: &[T]) {
+    for (t, &h) in target.iter_mut().zip(higher) {
+        *t += c * h;
+    }
+}
+
+/// t ← t + c·h, entry by entry, four entries a pass (each entry's own sum is unchanged): the
+/// board's `opt-level = "s"` would pay the loop's overhead on every one.
+#[cfg(target_arch = "arm")]
+#[inline]
+fn add_scaled<T: Real>(target: &mut [T], c: T, higher: &[T]) {
+    let mut targets = target.chunks_exact_mut(4);
+    let mut highers = higher.chunks_exact(4);
+    for (t, h) in (&mut targets).zip(&mut highers) {
+        if let ([t0, t1, t2, t3], &[h0, h1, h2, h3]) = (t, h) {
+            *t0 += c * h0;
+            *t1 += c * h1;
+            *t2 += c * h2;
+            *t3 += c * h3;
+        }
+    }
+    for (t, &h) in targets.into_remainder().iter_mut().zip(highers.remainder()) {
+        *t += c * h;
     }
 }
 

@@ -5,20 +5,10 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 use tandem_core::Real;
-use tandem_host::{datasets, infer::observed_rows, train, Config, HostFilter, Model};
+use tandem_host::{HostFilter, Model};
 
-fn model(name: &str) -> (Model, Vec<Vec<f64>>) {
-    let config = Config::built_in(name).expect("built-in config");
-    let data = datasets::generate(name, datasets::DEFAULT_SEED).expect("dataset");
-    let model = train(&data.train, &config).expect("training");
-    let rows = observed_rows(
-        &data.test[0],
-        &config.observed_columns(),
-        std::path::Path::new("bench"),
-    )
-    .expect("rows");
-    (model, rows)
-}
+mod common;
+use common::model;
 
 fn bench_scalar<T: Real>(c: &mut Criterion, scalar: &str, models: &[(&str, Model, Vec<Vec<f64>>)]) {
     let mut group = c.benchmark_group(format!("step_{scalar}"));
