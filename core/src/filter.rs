@@ -317,27 +317,34 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             }
         }
 
-        // Mean prediction, deviations HA in place, and S = HA HAᵀ/(E−1) + R (eq. 25).
+        // Mean prediction, deviations HA in place, and S = HA HAᵀ/(E−1) + R (eq. 25). Each sum
+        // runs over the members in order in a register of its own: entry by entry over the
+        // members, not member by member into every entry in memory (the same sums).
         let inv_e = T::ONE / T::from_usize(e);
         let inv_e1 = T::ONE / T::from_usize(e - 1);
         let mut mean = [T::ZERO; MAX_DOFS];
-        for h in innovations.chunks_exact(m) {
-            for (mu, &v) in mean.iter_mut().zip(h) {
-                *mu += v;
+        for (d, mu) in mean.iter_mut().enumerate().take(m) {
+            let sum = innovations.iter().skip(d).step_by(m);
+            *mu = sum.fold(T::ZERO, |acc, &v| acc + v) * inv_e;
+        }
+        for h in innovations.chunks_exact_mut(m) {
+            for (d, (v, &mu)) in h.iter_mut().zip(&mean).enumerate() {
+                *v = if present(d) { *v - mu } else { T::ZERO };
             }
         }
-        mean.iter_mut().for_each(|mu| *mu *= inv_e);
+        // The lower triangle, mirrored: HA_i·HA_j and HA_j·HA_i are the same product.
         let mut s: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
-        for h in innovations.chunks_exact_mut(m) {
-            let mut dev = [T::ZERO; MAX_DOFS];
-            for (d, ((v, &mu), out)) in h.iter_mut().zip(&mean).zip(&mut dev).enumerate() {
-                *v = if present(d) { *v - mu } else { T::ZERO };
-                *out = *v;
-            }
-            for (row, &di) in s.iter_mut().zip(&dev).take(m) {
-                for (v, &dj) in row.iter_mut().zip(&dev).take(m) {
-                    *v += di * dj;
-                }
+        for i in 0..m {
+            for j in 0..=i {
+                let products = innovations
+                    .chunks_exact(m)
+                    .map(|h| match (h.get(i), h.get(j)) {
+                        (Some(&di), Some(&dj)) => di * dj,
+                        _ => T::ZERO,
+                    });
+                let sum = products.fold(T::ZERO, |acc, p| acc + p);
+                s[i][j] = sum;
+                s[j][i] = sum;
             }
         }
         // S = HA HAᵀ/(E−1) + R; a missing dof's row and column become the identity's, so its
