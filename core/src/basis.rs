@@ -268,8 +268,8 @@ impl<T: Real> Prepared<T> {
     /// As [`Prepared::eval`] at `L` phases at once, `out[l]` for `phases[l]`, bit for bit: the
     /// same operations per phase, but with the phases side by side, so that the `exp` calls
     /// and the recurrences (a chain of dependent multiplies per phase) run across the phases
-    /// in vector registers. Each phase's walk outwards takes every step of the longest one;
-    /// the steps a phase does not need are computed and dropped.
+    /// in vector registers. Each phase's walk outwards takes every step of the longest one in
+    /// its direction; the steps a phase does not need are computed and dropped.
     #[inline]
     pub fn eval_lanes<const L: usize>(
         &self,
@@ -295,14 +295,21 @@ impl<T: Real> Prepared<T> {
         for l in 0..L {
             (peak[l], up[l], down[l]) = self.starts(u[l]);
         }
-        // walk[s][l]: phase l's value s + 1 centres above (ascending) or below its nearest.
+        // walk[s][l]: phase l's value s + 1 centres above (ascending) or below its nearest, as
+        // far as the phase furthest from that end needs.
         let Walks {
             ascending,
             descending,
         } = walks;
-        for (walk, start) in [(&mut *ascending, up), (&mut *descending, down)] {
+        let lowest = nearest.iter().fold(count - 1, |acc, &k| acc.min(k));
+        let highest = nearest.iter().fold(0, |acc, &k| acc.max(k));
+        let steps = [count - 1 - lowest, highest];
+        for ((walk, start), steps) in [(&mut *ascending, up), (&mut *descending, down)]
+            .into_iter()
+            .zip(steps)
+        {
             let (mut value, mut ratio) = (peak, start);
-            for w in walk.iter_mut().take(count - 1) {
+            for w in walk.iter_mut().take(steps) {
                 for l in 0..L {
                     value[l] *= ratio[l];
                     ratio[l] *= q;

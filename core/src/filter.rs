@@ -437,7 +437,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
 
         // Perturbed innovations ν_j = y + ε_j − h(x_j), ε_j ~ N(0, R) (eq. 27–28).
         let mut sd = [T::ZERO; MAX_DOFS];
-        for (sdd, &r) in sd.iter_mut().zip(&self.params.measurement_variance) {
+        for (sdd, &r) in sd.iter_mut().zip(&self.params.measurement_variance).take(m) {
             *sdd = r.sqrt();
         }
         let mut largest = T::ZERO;
