@@ -239,44 +239,16 @@ impl<T: Real> Prepared<T> {
     }
 }
 
-/// Working space of [`Prepared::eval_lanes`]: each phase's walk outwards from its nearest
-/// centre, step by step. Made once and lent to every evaluation (clearing 2 × 64 × `L` values
-/// per evaluation cost more than the evaluation).
-#[derive(Debug)]
-pub struct Walks<T, const L: usize> {
-    ascending: [[T; L]; MAX_BASIS],
-    descending: [[T; L]; MAX_BASIS],
-}
-
-impl<T: Real, const L: usize> Walks<T, L> {
-    /// Zeroed working space.
-    pub fn new() -> Self {
-        Self {
-            ascending: [[T::ZERO; L]; MAX_BASIS],
-            descending: [[T::ZERO; L]; MAX_BASIS],
-        }
-    }
-}
-
-impl<T: Real, const L: usize> Default for Walks<T, L> {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 impl<T: Real> Prepared<T> {
     /// As [`Prepared::eval`] at `L` phases at once, `out[l]` for `phases[l]`, bit for bit: the
     /// same operations per phase, but with the phases side by side, so that the `exp` calls
     /// and the recurrences (a chain of dependent multiplies per phase) run across the phases
     /// in vector registers. Each phase's walk outwards takes every step of the longest one in
-    /// its direction; the steps a phase does not need are computed and dropped.
+    /// its direction; the steps a phase does not need are computed and not stored. Each step
+    /// stores straight into the phases' rows (staging the walks and copying them out row by
+    /// row had cost a tenth of the host's filter step).
     #[inline]
-    pub fn eval_lanes<const L: usize>(
-        &self,
-        phases: &[T; L],
-        out: &mut [[T; MAX_BASIS]; L],
-        walks: &mut Walks<T, L>,
-    ) {
+    pub fn eval_lanes<const L: usize>(&self, phases: &[T; L], out: &mut [[T; MAX_BASIS]; L]) {
         let b = &self.basis;
         let count = usize::from(b.count);
         if !(4..=MAX_BASIS).contains(&count) {
@@ -295,46 +267,46 @@ impl<T: Real> Prepared<T> {
         for l in 0..L {
             (peak[l], up[l], down[l]) = self.starts(u[l]);
         }
-        // walk[s][l]: phase l's value s + 1 centres above (ascending) or below its nearest, as
-        // far as the phase furthest from that end needs.
-        let Walks {
-            ascending,
-            descending,
-        } = walks;
+        for ((o, &k), &p) in out.iter_mut().zip(&nearest).zip(&peak) {
+            if let Some(o) = o.get_mut(k) {
+                *o = p;
+            }
+        }
+        // Step s of the walk upwards is centre k + 1 + s of each phase's nearest k, downwards
+        // k − 1 − s, as far as the phase furthest from that end needs.
         let lowest = nearest.iter().fold(count - 1, |acc, &k| acc.min(k));
         let highest = nearest.iter().fold(0, |acc, &k| acc.max(k));
-        let steps = [count - 1 - lowest, highest];
-        for ((walk, start), steps) in [(&mut *ascending, up), (&mut *descending, down)]
-            .into_iter()
-            .zip(steps)
-        {
-            let (mut value, mut ratio) = (peak, start);
-            for w in walk.iter_mut().take(steps) {
-                for l in 0..L {
-                    value[l] *= ratio[l];
-                    ratio[l] *= q;
+        let (mut value, mut ratio) = (peak, up);
+        for s in 0..count - 1 - lowest {
+            for l in 0..L {
+                value[l] *= ratio[l];
+                ratio[l] *= q;
+            }
+            for ((o, &k), &v) in out.iter_mut().zip(&nearest).zip(&value) {
+                let at = k + 1 + s;
+                if at < count {
+                    if let Some(o) = o.get_mut(at) {
+                        *o = v;
+                    }
                 }
-                *w = value;
+            }
+        }
+        let (mut value, mut ratio) = (peak, down);
+        for s in 0..highest {
+            for l in 0..L {
+                value[l] *= ratio[l];
+                ratio[l] *= q;
+            }
+            for ((o, &k), &v) in out.iter_mut().zip(&nearest).zip(&value) {
+                if let Some(o) = k.checked_sub(1 + s).and_then(|at| o.get_mut(at)) {
+                    *o = v;
+                }
             }
         }
         for (l, o) in out.iter_mut().enumerate() {
-            let k = nearest[l];
             if !self.walkable(u[l]) {
                 b.eval_direct(phases[l], o);
-                continue;
-            }
-            let (head, tail) = o.split_at_mut(k);
-            let Some((p, above)) = tail.split_first_mut() else {
-                continue;
-            };
-            *p = peak[l];
-            for (o, w) in above.iter_mut().take(count - k - 1).zip(ascending.iter()) {
-                *o = w[l];
-            }
-            for (o, w) in head.iter_mut().rev().zip(descending.iter()) {
-                *o = w[l];
-            }
-            if b.normalized {
+            } else if b.normalized {
                 let sum = o.iter().take(count).fold(T::ZERO, |acc, &v| acc + v);
                 normalise(o, sum, count);
             }
@@ -485,7 +457,6 @@ mod tests {
             Basis::new(3, 0.05),
             Basis::new(64, 0.0001),
         ];
-        let mut walks = Walks::new();
         for basis in bases {
             let prepared = basis.prepare();
             // Centres, midpoints, the ends and past them, and the rounding-edge cases.
@@ -500,7 +471,7 @@ mod tests {
                     *l = p;
                 }
                 let mut out = [[f32::NAN; MAX_BASIS]; 5];
-                prepared.eval_lanes(&lanes, &mut out, &mut walks);
+                prepared.eval_lanes(&lanes, &mut out);
                 for (l, &p) in lanes.iter().enumerate() {
                     let mut one = [f32::NAN; MAX_BASIS];
                     prepared.eval(p, &mut one);

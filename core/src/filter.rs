@@ -1,8 +1,6 @@
 //! The ensemble Kalman filter over phase, phase velocity, LMO and basis weights
 //! (Algorithm 1; eq. 22–33).
 
-#[cfg(not(target_arch = "arm"))]
-use crate::basis::Walks;
 use crate::{
     basis::{Prepared, MAX_BASIS},
     fusion,
@@ -568,14 +566,13 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         {
             let mut phi_t = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
             let mut phi_j = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
-            let mut walks = Walks::new();
             for chunk in ensemble.chunks(n * MEMBER_LANES) {
                 let phases = lane_phases(chunk, n);
                 if let Some(basis) = tb {
-                    basis.eval_lanes(&phases, &mut phi_t, &mut walks);
+                    basis.eval_lanes(&phases, &mut phi_t);
                 }
                 if let Some(basis) = jb {
-                    basis.eval_lanes(&phases, &mut phi_j, &mut walks);
+                    basis.eval_lanes(&phases, &mut phi_j);
                 }
                 for ((x, phi_t), phi_j) in chunk.chunks_exact(n).zip(&phi_t).zip(&phi_j) {
                     add(x, phi_t, phi_j);
@@ -703,7 +700,6 @@ fn predictions_lanes<T: Real>(
     m: usize,
 ) {
     let mut phi = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
-    let mut walks = Walks::new();
     for (chunk, hs) in ensemble
         .chunks(n * MEMBER_LANES)
         .zip(h.chunks_mut(m * MEMBER_LANES))
@@ -716,7 +712,7 @@ fn predictions_lanes<T: Real>(
             };
             if od.space != last_space {
                 if let Some(basis) = bases.get(usize::from(od.space)) {
-                    basis.eval_lanes(&phases, &mut phi, &mut walks);
+                    basis.eval_lanes(&phases, &mut phi);
                 }
                 last_space = od.space;
             }

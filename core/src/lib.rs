@@ -89,7 +89,7 @@ mod real;
 mod rng;
 mod storage;
 
-pub use basis::{Basis, Prepared, Walks, MAX_BASIS};
+pub use basis::{Basis, Prepared, MAX_BASIS};
 pub use crc32::crc32;
 pub use error::Error;
 pub use filter::Filter;
