@@ -9,14 +9,15 @@ use common::*;
 use tandem_firmware_sim::replay::{Impairments, ManualClock};
 
 /// Stack of the thread that runs the loop: 36 KiB unoptimised (32 KiB stopped being enough when
-/// the basis recurrence came in; unoptimised frames keep every temporary), 12 KiB optimised
-/// (8 KiB until the host's basis evaluation took 4 members at a time: their basis values and
-/// walks, about 5 KiB, are on the host's path only; the board image, one member at a time,
-/// measures 6.0 KiB itself). Both include the test harness's own use of the thread.
+/// the basis recurrence came in; unoptimised frames keep every temporary), 8 KiB optimised
+/// (the host's basis evaluation takes 4 members at a time, whose basis values are on the
+/// host's path only; the loop also ran in 6 KiB when this was last tightened, and the board
+/// image, one member at a time, measures 6.0 KiB itself). Both include the test harness's own
+/// use of the thread.
 const STACK_BOUND: usize = if cfg!(debug_assertions) {
     36 * 1024
 } else {
-    12 * 1024
+    8 * 1024
 };
 
 #[test]
