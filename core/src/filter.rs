@@ -522,26 +522,26 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let mut xt = [T::ZERO; MAX_DOFS];
         let mut xj = [T::ZERO; MAX_DOFS];
         let mut xm = [T::ZERO; MAX_DOFS];
-        let (dt, dj, mapped_len) = (dt.min(MAX_DOFS), dj.min(MAX_DOFS), mapped_len.min(MAX_DOFS));
+        let (dt, mapped_len) = (dt.min(MAX_DOFS), mapped_len.min(MAX_DOFS));
         let (tw, jw) = (
             task.and_then(|g| SpaceWeights::of(layout, g)),
             joint.and_then(|g| SpaceWeights::of(layout, g)),
         );
         // One member's outputs from its basis values for the task and joint spaces.
         let mut add = |x: &[T], phi_t: &[T; MAX_BASIS], phi_j: &[T; MAX_BASIS]| {
-            phase.add(&[phase_of(x)]);
-            velocity.add(&[x.get(PHASE_VELOCITY).copied().unwrap_or(T::ZERO)]);
+            phase.add_one(phase_of(x));
+            velocity.add_one(x.get(PHASE_VELOCITY).copied().unwrap_or(T::ZERO));
             if let Some(w) = tw {
                 w.dots(x, phi_t, &mut xt);
-                task_m.add(&xt[..dt]);
+                task_m.add(&xt);
             }
             if let Some(w) = jw {
                 w.dots(x, phi_j, &mut xj);
-                joint_m.add(&xj[..dj]);
+                joint_m.add(&xj);
             }
             if mapped_len > 0 {
                 map_task(x, &xt, dt, &mut xm, mapped_len);
-                mapped_m.add(&xm[..mapped_len]);
+                mapped_m.add(&xm);
             }
         };
         let (tb, jb) = (
@@ -845,23 +845,37 @@ impl<T: Real> Moments<T> {
         }
     }
 
-    fn add(&mut self, v: &[T]) {
+    /// Adds a member's values, the first `len` entries of `v`. The host runs every entry (one
+    /// pass of vector instructions, the entries past `len` computed and never read); the board
+    /// only the `len` it needs.
+    #[inline]
+    fn add(&mut self, v: &[T; MAX_DOFS]) {
         if self.count == 0 {
-            for (s, &x) in self.shift.iter_mut().zip(v) {
-                *s = x;
-            }
+            self.shift = *v;
         }
         self.count += 1;
-        for ((s, q), (&x, &c)) in self
-            .sum
-            .iter_mut()
-            .zip(&mut self.sum_sq)
-            .zip(v.iter().zip(&self.shift))
-        {
+        #[cfg(not(target_arch = "arm"))]
+        let len = MAX_DOFS;
+        #[cfg(target_arch = "arm")]
+        let len = self.len;
+        let sums = self.sum.iter_mut().zip(&mut self.sum_sq);
+        for ((s, q), (&x, &c)) in sums.zip(v.iter().zip(&self.shift)).take(len) {
             let u = x - c;
             *s += u;
             *q += u * u;
         }
+    }
+
+    /// As [`Moments::add`] for a single value.
+    #[inline]
+    fn add_one(&mut self, x: T) {
+        if self.count == 0 {
+            self.shift[0] = x;
+        }
+        self.count += 1;
+        let u = x - self.shift[0];
+        self.sum[0] += u;
+        self.sum_sq[0] += u * u;
     }
 
     fn estimate(&self) -> Estimate<T> {
