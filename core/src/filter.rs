@@ -658,6 +658,21 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
 /// eq. 33: ξ^J* = L ξ^T with the member's current L (the first LMO term, `len`×`dt`,
 /// column-major).
 fn map_task<T: Real>(x: &[T], xt: &[T; MAX_DOFS], dt: usize, out: &mut [T; MAX_DOFS], len: usize) {
+    // The host takes each column as a whole block of MAX_DOFS entries (one vector; the entries
+    // past `len` belong to the next column or the weights and are dropped) whenever the member
+    // holds them: each output's sum is the same, column by column in order.
+    #[cfg(not(target_arch = "arm"))]
+    if len <= MAX_DOFS && dt > 0 && x.len() >= PHASE_VELOCITY + 1 + (dt - 1) * len + MAX_DOFS {
+        let mut sums = [T::ZERO; MAX_DOFS];
+        for (c, &v) in xt.iter().enumerate().take(dt) {
+            let column: [T; MAX_DOFS] = block(x, PHASE_VELOCITY + 1 + c * len);
+            for (s, &lij) in sums.iter_mut().zip(&column) {
+                *s += lij * v;
+            }
+        }
+        out[..len].copy_from_slice(&sums[..len]);
+        return;
+    }
     let l = x
         .get(PHASE_VELOCITY + 1..PHASE_VELOCITY + 1 + len * dt)
         .unwrap_or(&[]);
