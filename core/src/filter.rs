@@ -686,8 +686,7 @@ fn map_task<T: Real>(x: &[T], xt: &[T; MAX_DOFS], dt: usize, out: &mut [T; MAX_D
 }
 
 /// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]). Eight were
-/// about 5 % faster on an AVX-512 machine but took the loop's stack from 12 KiB to 24–32 KiB
-/// (firmware-sim's stack test).
+/// about 1 % faster (once the walks went straight into the rows) for twice the lanes' stack.
 #[cfg(not(target_arch = "arm"))]
 const MEMBER_LANES: usize = 4;
 

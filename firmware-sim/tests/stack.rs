@@ -12,7 +12,7 @@ use tandem_firmware_sim::replay::{Impairments, ManualClock};
 /// the basis recurrence came in; unoptimised frames keep every temporary), 8 KiB optimised
 /// (the host's basis evaluation takes 4 members at a time, whose basis values are on the
 /// host's path only; the loop also ran in 6 KiB when this was last tightened, and the board
-/// image, one member at a time, measures 6.0 KiB itself). Both include the test harness's own
+/// image, one member at a time, measures 6.1 KiB itself). Both include the test harness's own
 /// use of the thread.
 const STACK_BOUND: usize = if cfg!(debug_assertions) {
     36 * 1024
