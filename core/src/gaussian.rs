@@ -164,24 +164,31 @@ impl<T: Real, const L: usize> Normals<T, L> {
     }
 
     /// The next draw (one at a time past the announced total).
-    #[inline]
+    #[inline(always)]
     pub fn draw<R: RngCore + ?Sized>(&mut self, rng: &mut R) -> T {
         if self.next >= self.len {
             if self.left == 0 {
                 return standard_normal(rng);
             }
-            let len = self.left.min(L);
-            let mut p = [T::HALF; L];
-            for p in p.iter_mut().take(len) {
-                *p = T::uniform(rng);
-            }
-            self.values = normal_quantiles(&p);
-            (self.next, self.len) = (0, len);
-            self.left -= len;
+            self.refill(rng);
         }
         let v = self.values.get(self.next).copied().unwrap_or(T::ZERO);
         self.next += 1;
         v
+    }
+
+    /// The next `L` draws (fewer at the end of the total). Out of line: a call per `L` draws,
+    /// and `draw` itself a load and a compare at its call sites.
+    #[inline(never)]
+    fn refill<R: RngCore + ?Sized>(&mut self, rng: &mut R) {
+        let len = self.left.min(L);
+        let mut p = [T::HALF; L];
+        for p in p.iter_mut().take(len) {
+            *p = T::uniform(rng);
+        }
+        self.values = normal_quantiles(&p);
+        (self.next, self.len) = (0, len);
+        self.left -= len;
     }
 }
 
