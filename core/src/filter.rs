@@ -670,7 +670,9 @@ fn map_task<T: Real>(x: &[T], xt: &[T; MAX_DOFS], dt: usize, out: &mut [T; MAX_D
                 *s += lij * v;
             }
         }
-        out[..len].copy_from_slice(&sums[..len]);
+        // All 16: the entries past `len` are scratch that no caller reads (a fixed-size copy,
+        // not a call to memcpy per member).
+        *out = sums;
         return;
     }
     let l = x
@@ -862,7 +864,8 @@ impl<T: Real> Moments<T> {
     /// Adds a member's values, the first `len` entries of `v`. The host runs every entry (one
     /// pass of vector instructions, the entries past `len` computed and never read); the board
     /// only the `len` it needs.
-    #[inline]
+    #[cfg_attr(target_arch = "arm", inline)]
+    #[cfg_attr(not(target_arch = "arm"), inline(always))]
     fn add(&mut self, v: &[T; MAX_DOFS]) {
         if self.count == 0 {
             self.shift = *v;
