@@ -222,6 +222,8 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 0
             };
         let mut draws = Draws::<T>::new(per_member * self.e);
+        // Where the LMO sits in a member: the layout's lookup, once rather than per member.
+        let lmo = PHASE_VELOCITY + 1..PHASE_VELOCITY + 1 + layout.lmo_len();
         for x in ensemble.chunks_exact_mut(self.n.max(1)) {
             let (phase, velocity) = match x {
                 [p, v, ..] => (*p, *v),
@@ -239,7 +241,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             }
             set(x, PHASE_VELOCITY, v.clamp_to(vmin, vmax));
             if order > 0 {
-                let terms = layout.lmo_mut(x);
+                let terms = x.get_mut(lmo.clone()).unwrap_or(&mut []);
                 lmo::taylor_step(terms, term, order, next - phase);
                 if noise.lmo > T::ZERO {
                     for l in terms.iter_mut() {
