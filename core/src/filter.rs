@@ -633,18 +633,11 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         );
         let (dt, dj) = (dt.min(MAX_DOFS), dj.min(MAX_DOFS));
         let (mu, mu_star) = (joint.mean, mapped.mean);
-        let spaces = [(tg, &mut xt), (jg, &mut xj)];
-        let mut spaces =
-            spaces.map(|(g, out)| (self.bases.get(g), SpaceWeights::of(layout, g), out));
         for x in self.buffers.ensemble().chunks_exact(self.n.max(1)) {
-            for (basis, weights, out) in &mut spaces {
-                if let (Some(basis), Some(weights)) = (basis, weights) {
-                    basis.eval(phase_of(x), &mut phi);
-                    weights.dots(x, &phi, out);
-                }
-            }
-            let [(.., xt), (.., xj)] = &spaces;
-            map_task(x, xt, dt, &mut xm, dj);
+            let delta = phase_of(x);
+            space_values(layout, &self.bases, x, tg, delta, &mut phi, &mut xt);
+            space_values(layout, &self.bases, x, jg, delta, &mut phi, &mut xj);
+            map_task(x, &xt, dt, &mut xm, dj);
             for i in 0..dj {
                 for j in 0..dj {
                     cov[i][j] += (xj[i] - mu[i]) * (xj[j] - mu[j]);
@@ -785,6 +778,36 @@ fn phase_of<T: Real>(x: &[T]) -> T {
 fn set<T: Real>(x: &mut [T], at: usize, value: T) {
     if let Some(v) = x.get_mut(at) {
         *v = value;
+    }
+}
+
+/// The values of every dof of space `g` at `phase` from a member's weights.
+fn space_values<T: Real>(
+    layout: &Layout<T>,
+    bases: &[Prepared<T>],
+    x: &[T],
+    g: usize,
+    phase: T,
+    phi: &mut [T; MAX_BASIS],
+    out: &mut [T; MAX_DOFS],
+) {
+    let Some(basis) = bases.get(g) else {
+        return;
+    };
+    basis.eval(phase, phi);
+    space_dots(layout, x, g, phi, out);
+}
+
+/// As [`space_values`] with the basis values at the member's phase already in `phi`.
+fn space_dots<T: Real>(
+    layout: &Layout<T>,
+    x: &[T],
+    g: usize,
+    phi: &[T; MAX_BASIS],
+    out: &mut [T; MAX_DOFS],
+) {
+    if let Some(weights) = SpaceWeights::of(layout, g) {
+        weights.dots(x, phi, out);
     }
 }
 
