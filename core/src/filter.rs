@@ -1195,7 +1195,7 @@ fn dot<T: Real>(a: &[T], b: &[T]) -> T {
 
 /// y ← y + a·x
 #[inline]
-fn axpy<T: Real>(y: &mut [T], a: T, x: &[T]) {
+pub(crate) fn axpy<T: Real>(y: &mut [T], a: T, x: &[T]) {
     for (yi, &xi) in y.iter_mut().zip(x) {
         *yi += a * xi;
     }

@@ -3,9 +3,8 @@
 use crate::Real;
 
 /// Advances the LMO terms ℓ = [L, L', L'', …] (each `term` entries, `order` terms) by a phase
-/// step `delta`:
-/// L^(k) ← Σ_i L^(k+i) Δ^i / i!. Updating the lowest term first is safe in place: term k reads
-/// only terms ≥ k, which are still the old values.
+/// step `delta`: L^(k) ← Σ_i L^(k+i) Δ^i / i!. Updating the lowest term first is safe in
+/// place: term k reads only terms ≥ k, which are still the old values.
 pub fn taylor_step<T: Real>(terms: &mut [T], term: usize, order: usize, delta: T) {
     if term == 0 || order < 2 {
         return;
@@ -29,13 +28,11 @@ pub fn taylor_step<T: Real>(terms: &mut [T], term: usize, order: usize, delta: T
     }
 }
 
-/// t ← t + c·h, entry by entry.
+/// t ← t + c·h, entry by entry: the filter's `axpy`.
 #[cfg(not(target_arch = "arm"))]
 #[inline]
 fn add_scaled<T: Real>(target: &mut [T], c: T, higher: &[T]) {
-    for (t, &h) in target.iter_mut().zip(higher) {
-        *t += c * h;
-    }
+    crate::filter::axpy(target, c, higher);
 }
 
 /// t ← t + c·h, entry by entry, four entries a pass (each entry's own sum is unchanged): the
