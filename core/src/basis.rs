@@ -172,9 +172,7 @@ impl<T: Real> Prepared<T> {
     fn nearest(&self, phase: T, count: usize) -> (usize, T) {
         let (start, step) = (self.basis.start, self.step);
         let k = if step > T::ZERO {
-            ((phase - start) / step)
-                .round_index()
-                .min(count.saturating_sub(1))
+            ((phase - start) / step).round_index(count.saturating_sub(1).min(MAX_BASIS) as u16)
         } else {
             0
         };
@@ -240,20 +238,23 @@ impl<T: Real> Prepared<T> {
 }
 
 impl<T: Real> Prepared<T> {
-    /// As [`Prepared::eval`] at `L` phases at once, `out[l]` for `phases[l]`, bit for bit: the
-    /// same operations per phase, but with the phases side by side, so that the `exp` calls
-    /// and the recurrences (a chain of dependent multiplies per phase) run across the phases
-    /// in vector registers. Each phase's walk outwards takes every step of the longest one in
-    /// its direction; the steps a phase does not need are computed and not stored. Each step
-    /// stores straight into the phases' rows (staging the walks and copying them out row by
-    /// row had cost a tenth of the host's filter step).
+    /// As [`Prepared::eval`] at `L` phases at once, bit for bit: `out[b][l]` is basis function
+    /// `b` at `phases[l]`. The same operations per phase, but with the phases side by side, so
+    /// that the `exp` calls and the recurrences (a chain of dependent multiplies per phase) run
+    /// across the phases in vector registers, and the values are stored basis function by
+    /// basis function, one vector for all the phases (storing each phase's walk into its own
+    /// row had cost more than the walks).
     #[inline]
-    pub fn eval_lanes<const L: usize>(&self, phases: &[T; L], out: &mut [[T; MAX_BASIS]; L]) {
+    pub fn eval_lanes<const L: usize>(&self, phases: &[T; L], out: &mut [[T; L]; MAX_BASIS]) {
         let b = &self.basis;
         let count = usize::from(b.count);
         if !(4..=MAX_BASIS).contains(&count) {
-            for (&phase, o) in phases.iter().zip(out.iter_mut()) {
-                self.eval(phase, o);
+            for (l, &phase) in phases.iter().enumerate() {
+                let mut one = [T::ZERO; MAX_BASIS];
+                self.eval(phase, &mut one);
+                for (o, &v) in out.iter_mut().zip(&one).take(count) {
+                    o[l] = v;
+                }
             }
             return;
         }
@@ -267,51 +268,112 @@ impl<T: Real> Prepared<T> {
         for l in 0..L {
             (peak[l], up[l], down[l]) = self.starts(u[l]);
         }
-        for ((o, &k), &p) in out.iter_mut().zip(&nearest).zip(&peak) {
-            if let Some(o) = o.get_mut(k) {
-                *o = p;
-            }
-        }
-        // Step s of the walk upwards is centre k + 1 + s of each phase's nearest k, downwards
-        // k − 1 − s, as far as the phase furthest from that end needs.
         let lowest = nearest.iter().fold(count - 1, |acc, &k| acc.min(k));
         let highest = nearest.iter().fold(0, |acc, &k| acc.max(k));
-        let (mut value, mut ratio) = (peak, up);
-        for s in 0..count - 1 - lowest {
-            for l in 0..L {
-                value[l] *= ratio[l];
-                ratio[l] *= q;
+        let (rows, _) = out.split_at_mut(count.min(MAX_BASIS));
+        if highest <= lowest + 1 {
+            // Every phase nearest centre k or k + 1 (the members' phases are close): each step
+            // of the walks is one row for all the phases. The phases at k + 1 (`ahead`) are a
+            // step behind the others upwards and a step ahead downwards, so a row takes either
+            // the walk's value or the one after it.
+            let k = lowest;
+            let ahead = nearest.map(|n| n > k);
+            let (below, from_k) = rows.split_at_mut(k.min(rows.len()));
+            let Some((row_k, above)) = from_k.split_first_mut() else {
+                return;
+            };
+            let (mut value, mut ratio) = (peak, up);
+            for row in above.iter_mut() {
+                *row = walk_step(&mut value, &mut ratio, q, &ahead, false);
             }
-            for ((o, &k), &v) in out.iter_mut().zip(&nearest).zip(&value) {
-                let at = k + 1 + s;
-                if at < count {
-                    if let Some(o) = o.get_mut(at) {
-                        *o = v;
+            let (mut value, mut ratio) = (peak, down);
+            *row_k = walk_step(&mut value, &mut ratio, q, &ahead, true);
+            for row in below.iter_mut().rev() {
+                *row = walk_step(&mut value, &mut ratio, q, &ahead, true);
+            }
+        } else {
+            for (l, &k) in nearest.iter().enumerate() {
+                if let Some(o) = rows.get_mut(k) {
+                    o[l] = peak[l];
+                }
+            }
+            // Step s of the walk upwards is centre k + 1 + s of each phase's nearest k,
+            // downwards k − 1 − s, as far as the phase furthest from that end needs.
+            let (mut value, mut ratio) = (peak, up);
+            for s in 0..count - 1 - lowest {
+                for l in 0..L {
+                    value[l] *= ratio[l];
+                    ratio[l] *= q;
+                }
+                for (l, &k) in nearest.iter().enumerate() {
+                    if let Some(o) = rows.get_mut(k + 1 + s) {
+                        o[l] = value[l];
+                    }
+                }
+            }
+            let (mut value, mut ratio) = (peak, down);
+            for s in 0..highest {
+                for l in 0..L {
+                    value[l] *= ratio[l];
+                    ratio[l] *= q;
+                }
+                for (l, &k) in nearest.iter().enumerate() {
+                    if let Some(o) = k.checked_sub(1 + s).and_then(|at| rows.get_mut(at)) {
+                        o[l] = value[l];
                     }
                 }
             }
         }
-        let (mut value, mut ratio) = (peak, down);
-        for s in 0..highest {
-            for l in 0..L {
-                value[l] *= ratio[l];
-                ratio[l] *= q;
+        if b.normalized {
+            // Each phase's sum in order over the functions, the phases side by side.
+            let mut sum = [T::ZERO; L];
+            for o in out.iter().take(count) {
+                for (s, &v) in sum.iter_mut().zip(o) {
+                    *s += v;
+                }
             }
-            for ((o, &k), &v) in out.iter_mut().zip(&nearest).zip(&value) {
-                if let Some(o) = k.checked_sub(1 + s).and_then(|at| o.get_mut(at)) {
-                    *o = v;
+            let inv = sum.map(|s| if s > T::ZERO { T::ONE / s } else { T::ZERO });
+            for o in out.iter_mut().take(count) {
+                for (v, &i) in o.iter_mut().zip(&inv) {
+                    *v *= i;
                 }
             }
         }
-        for (l, o) in out.iter_mut().enumerate() {
-            if !self.walkable(u[l]) {
-                b.eval_direct(phases[l], o);
-            } else if b.normalized {
-                let sum = o.iter().take(count).fold(T::ZERO, |acc, &v| acc + v);
-                normalise(o, sum, count);
+        for (l, (&phase, &u)) in phases.iter().zip(&u).enumerate() {
+            if !self.walkable(u) {
+                let mut one = [T::ZERO; MAX_BASIS];
+                b.eval_direct(phase, &mut one);
+                for (o, &v) in out.iter_mut().zip(&one).take(count) {
+                    o[l] = v;
+                }
             }
         }
     }
+}
+
+/// One step of [`Prepared::eval_lanes`]' walk for every phase: value ← value·ratio,
+/// ratio ← ratio·q. The row is the value after the step, or before it for the phases marked
+/// in `ahead` (`after_for_ahead` false) or the other way round.
+#[inline(always)]
+fn walk_step<T: Real, const L: usize>(
+    value: &mut [T; L],
+    ratio: &mut [T; L],
+    q: T,
+    ahead: &[bool; L],
+    after_for_ahead: bool,
+) -> [T; L] {
+    let before = *value;
+    for l in 0..L {
+        value[l] *= ratio[l];
+        ratio[l] *= q;
+    }
+    let mut row = *value;
+    for l in 0..L {
+        if ahead[l] != after_for_ahead {
+            row[l] = before[l];
+        }
+    }
+    row
 }
 
 #[inline]
@@ -470,7 +532,7 @@ mod tests {
                 for (l, &p) in lanes.iter_mut().zip(chunk) {
                     *l = p;
                 }
-                let mut out = [[f32::NAN; MAX_BASIS]; 5];
+                let mut out = [[f32::NAN; 5]; MAX_BASIS];
                 prepared.eval_lanes(&lanes, &mut out);
                 for (l, &p) in lanes.iter().enumerate() {
                     let mut one = [f32::NAN; MAX_BASIS];
@@ -478,7 +540,7 @@ mod tests {
                     let count = usize::from(basis.count);
                     for b in 0..count {
                         assert_eq!(
-                            out[l][b].to_bits(),
+                            out[b][l].to_bits(),
                             one[b].to_bits(),
                             "{basis:?} at {p}, b {b}"
                         );

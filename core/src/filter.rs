@@ -15,6 +15,8 @@ use rand_core::{RngCore, SeedableRng};
 #[derive(Clone, Copy, Debug)]
 struct ObservedDof {
     space: u8,
+    /// Read by the board's h(x); the host takes each observed space's dofs at once.
+    #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
     offset: usize,
 }
 
@@ -530,15 +532,15 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             joint.and_then(|g| SpaceWeights::of(layout, g)),
         );
         // One member's outputs from its basis values for the task and joint spaces.
-        let mut add = |x: &[T], phi_t: &[T; MAX_BASIS], phi_j: &[T; MAX_BASIS]| {
+        let mut add = |x: &[T], phi_t: &Rows<T>, phi_j: &Rows<T>, l: usize| {
             phase.add_one(phase_of(x));
             velocity.add_one(x.get(PHASE_VELOCITY).copied().unwrap_or(T::ZERO));
             if let Some(w) = tw {
-                w.dots(x, phi_t, &mut xt);
+                w.dots(x, phi_t, l, &mut xt);
                 task_m.add(&xt);
             }
             if let Some(w) = jw {
-                w.dots(x, phi_j, &mut xj);
+                w.dots(x, phi_j, l, &mut xj);
                 joint_m.add(&xj);
             }
             if mapped_len > 0 {
@@ -552,22 +554,22 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         );
         #[cfg(target_arch = "arm")]
         {
-            let (mut phi_t, mut phi_j) = ([T::ZERO; MAX_BASIS], [T::ZERO; MAX_BASIS]);
+            let (mut phi_t, mut phi_j) = ([[T::ZERO; 1]; MAX_BASIS], [[T::ZERO; 1]; MAX_BASIS]);
             for x in ensemble.chunks_exact(n) {
                 let delta = phase_of(x);
                 if let Some(basis) = tb {
-                    basis.eval(delta, &mut phi_t);
+                    basis.eval(delta, phi_t.as_flattened_mut());
                 }
                 if let Some(basis) = jb {
-                    basis.eval(delta, &mut phi_j);
+                    basis.eval(delta, phi_j.as_flattened_mut());
                 }
-                add(x, &phi_t, &phi_j);
+                add(x, &phi_t, &phi_j, 0);
             }
         }
         #[cfg(not(target_arch = "arm"))]
         {
-            let mut phi_t = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
-            let mut phi_j = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
+            let mut phi_t = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+            let mut phi_j = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
             for chunk in ensemble.chunks(n * MEMBER_LANES) {
                 let phases = lane_phases(chunk, n);
                 if let Some(basis) = tb {
@@ -576,8 +578,8 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 if let Some(basis) = jb {
                     basis.eval_lanes(&phases, &mut phi_j);
                 }
-                for ((x, phi_t), phi_j) in chunk.chunks_exact(n).zip(&phi_t).zip(&phi_j) {
-                    add(x, phi_t, phi_j);
+                for (l, x) in chunk.chunks_exact(n).enumerate() {
+                    add(x, &phi_t, &phi_j, l);
                 }
             }
         }
@@ -625,7 +627,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let dj = joint.len().min(mapped.len());
         let mut cov: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
         let mut cov_star: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
-        let mut phi = [T::ZERO; MAX_BASIS];
+        let mut phi = [[T::ZERO; 1]; MAX_BASIS];
         let (mut xt, mut xj, mut xm) = (
             [T::ZERO; MAX_DOFS],
             [T::ZERO; MAX_DOFS],
@@ -689,10 +691,20 @@ fn map_task<T: Real>(x: &[T], xt: &[T; MAX_DOFS], dt: usize, out: &mut [T; MAX_D
     }
 }
 
-/// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]). Eight were
-/// about 1 % faster (once the walks went straight into the rows) for twice the lanes' stack.
+/// One pass's basis values: function after function, the members of a lane group side by
+/// side ([`Prepared::eval_lanes`]); on the board one member at a time.
 #[cfg(not(target_arch = "arm"))]
-const MEMBER_LANES: usize = 4;
+type Rows<T> = [[T; MEMBER_LANES]; MAX_BASIS];
+
+/// See the host's `Rows`.
+#[cfg(target_arch = "arm")]
+type Rows<T> = [[T; 1]; MAX_BASIS];
+
+/// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]): eight, one
+/// AVX2 vector of f32, since each step of the walks stores one row for all of them (4 → 8 took
+/// 3 % of the ur5 step's instructions; 16 another 0.3 %).
+#[cfg(not(target_arch = "arm"))]
+const MEMBER_LANES: usize = 8;
 
 /// The phases of the members (N = `n` values each) in `chunk`, 0 for the lanes past its end.
 #[cfg(not(target_arch = "arm"))]
@@ -717,30 +729,33 @@ fn predictions_lanes<T: Real>(
     n: usize,
     m: usize,
 ) {
-    let mut phi = [[T::ZERO; MAX_BASIS]; MEMBER_LANES];
+    let mut phi = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+    let mut values = [T::ZERO; MAX_DOFS];
     for (chunk, hs) in ensemble
         .chunks(n * MEMBER_LANES)
         .zip(h.chunks_mut(m * MEMBER_LANES))
     {
         let phases = lane_phases(chunk, n);
-        let mut last_space = u8::MAX;
-        for (d, od) in observed.iter().enumerate() {
-            let Some(space) = layout.spaces.get(usize::from(od.space)) else {
-                continue;
+        // The observed dofs come space by space: each space's dofs at once.
+        let mut first = 0;
+        while let Some(od) = observed.get(first) {
+            let g = usize::from(od.space);
+            let (Some(basis), Some(weights)) = (bases.get(g), SpaceWeights::of(layout, g)) else {
+                break;
             };
-            if od.space != last_space {
-                if let Some(basis) = bases.get(usize::from(od.space)) {
-                    basis.eval_lanes(&phases, &mut phi);
+            let dofs = weights.dofs.min(m - first.min(m));
+            basis.eval_lanes(&phases, &mut phi);
+            for (l, (x, hm)) in chunk
+                .chunks_exact(n)
+                .zip(hs.chunks_exact_mut(m))
+                .enumerate()
+            {
+                weights.dots(x, &phi, l, &mut values);
+                if let Some(hd) = hm.get_mut(first..first + dofs) {
+                    hd.copy_from_slice(&values[..dofs]);
                 }
-                last_space = od.space;
             }
-            let b = usize::from(space.basis.count);
-            let members = chunk.chunks_exact(n).zip(hs.chunks_exact_mut(m));
-            for ((x, hm), phi) in members.zip(&phi) {
-                if let Some(hd) = hm.get_mut(d) {
-                    *hd = dot(phi, x.get(od.offset..od.offset + b).unwrap_or(&[]));
-                }
-            }
+            first += dofs.max(1);
         }
     }
 }
@@ -788,13 +803,13 @@ fn space_values<T: Real>(
     x: &[T],
     g: usize,
     phase: T,
-    phi: &mut [T; MAX_BASIS],
+    phi: &mut [[T; 1]; MAX_BASIS],
     out: &mut [T; MAX_DOFS],
 ) {
     let Some(basis) = bases.get(g) else {
         return;
     };
-    basis.eval(phase, phi);
+    basis.eval(phase, phi.as_flattened_mut());
     space_dots(layout, x, g, phi, out);
 }
 
@@ -803,11 +818,11 @@ fn space_dots<T: Real>(
     layout: &Layout<T>,
     x: &[T],
     g: usize,
-    phi: &[T; MAX_BASIS],
+    phi: &[[T; 1]; MAX_BASIS],
     out: &mut [T; MAX_DOFS],
 ) {
     if let Some(weights) = SpaceWeights::of(layout, g) {
-        weights.dots(x, phi, out);
+        weights.dots(x, phi, 0, out);
     }
 }
 
@@ -830,16 +845,71 @@ impl SpaceWeights {
         })
     }
 
-    /// The space's value in every dof at the member's phase: `out[d]` = φ·w_d of member `x`.
+    /// The space's value in every dof at the member's phase: `out[d]` = φ·w_d of member `x`,
+    /// φ the basis values of lane `l`.
     #[inline]
-    fn dots<T: Real>(&self, x: &[T], phi: &[T; MAX_BASIS], out: &mut [T; MAX_DOFS]) {
+    fn dots<T: Real, const L: usize>(
+        &self,
+        x: &[T],
+        phi: &[[T; L]; MAX_BASIS],
+        l: usize,
+        out: &mut [T; MAX_DOFS],
+    ) {
         let weights = x
             .get(self.start..self.start + self.basis * self.dofs)
             .unwrap_or(&[]);
+        // The host runs every dof's sum side by side, function after function (each sum the
+        // same, in order): `dofs_dots` for the space's dof count, when it has one.
+        #[cfg(not(target_arch = "arm"))]
+        {
+            macro_rules! by_dofs {
+                ($($d:literal)*) => {
+                    match self.dofs {
+                        $($d => return dofs_dots::<T, L, $d>(weights, self.basis, phi, l, out),)*
+                        _ => {}
+                    }
+                };
+            }
+            by_dofs!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+        }
         for (o, w) in out.iter_mut().zip(weights.chunks_exact(self.basis)) {
-            *o = dot(phi, w);
+            *o = dot_lane(phi, l, w);
         }
     }
+}
+
+/// [`SpaceWeights::dots`] for a space of `D` dofs: the D sums in registers, each over the
+/// functions in order.
+#[cfg(not(target_arch = "arm"))]
+#[inline]
+fn dofs_dots<T: Real, const L: usize, const D: usize>(
+    weights: &[T],
+    basis: usize,
+    phi: &[[T; L]; MAX_BASIS],
+    l: usize,
+    out: &mut [T; MAX_DOFS],
+) {
+    if weights.len() != D * basis || D > MAX_DOFS {
+        for (o, w) in out.iter_mut().zip(weights.chunks_exact(basis.max(1))) {
+            *o = dot_lane(phi, l, w);
+        }
+        return;
+    }
+    let rows: [&[T]; D] = core::array::from_fn(|d| weights.get(d * basis..).unwrap_or(&[]));
+    // The shortest row bounds the loop.
+    let len = rows
+        .iter()
+        .fold(basis.min(MAX_BASIS), |acc, r| acc.min(r.len()));
+    // Each row cut to exactly `len` (never short of it): then no index below is checked.
+    let rows = rows.map(|r| &r[..len]);
+    let mut sums = [T::ZERO; D];
+    for k in 0..len {
+        let f = phi[k][l % L];
+        for (s, r) in sums.iter_mut().zip(&rows) {
+            *s += f * r[k];
+        }
+    }
+    out[..D].copy_from_slice(&sums);
 }
 
 /// Running mean and variance over the ensemble, shifted by the first member for stability.
@@ -1189,8 +1259,18 @@ fn members_abs_max<T: Real>(ensemble: &[T], n: usize, range: core::ops::Range<us
 }
 
 #[inline]
+#[cfg(target_arch = "arm")]
 fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     a.iter().zip(b).fold(T::ZERO, |acc, (&x, &y)| acc + x * y)
+}
+
+/// As [`dot`] with the basis values of lane `l` of `phi` (function after function, the lanes
+/// side by side; `L` = 1 is one member's).
+#[inline]
+fn dot_lane<T: Real, const L: usize>(phi: &[[T; L]; MAX_BASIS], l: usize, w: &[T]) -> T {
+    phi.iter()
+        .zip(w)
+        .fold(T::ZERO, |acc, (p, &y)| acc + p[l % L] * y)
 }
 
 /// y ← y + a·x

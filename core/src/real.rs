@@ -75,9 +75,10 @@ pub trait Real:
     fn abs(self) -> Self;
     /// Whether the value is neither infinite nor NaN.
     fn is_finite(self) -> bool;
-    /// The nearest whole number as an index: negative values and NaN give 0, values past
-    /// `usize::MAX` saturate.
-    fn round_index(self) -> usize;
+    /// The nearest whole number as an index up to `last`: negative values and NaN give 0,
+    /// values past `last` give `last`. (Through a saturating `i32`, which runs in vector lanes:
+    /// a `usize` conversion does not on x86.)
+    fn round_index(self, last: u16) -> usize;
     /// A uniform sample in the open interval (0, 1) from the RNG's next word(s).
     fn uniform<R: rand_core::RngCore + ?Sized>(rng: &mut R) -> Self;
     /// Little-endian decoding from exactly [`Real::BYTES`] bytes; `None` for another length.
@@ -212,9 +213,9 @@ impl Real for f32 {
         f32::is_finite(self)
     }
     #[inline]
-    fn round_index(self) -> usize {
-        // `as` saturates and maps NaN to 0.
-        (self + 0.5) as usize
+    fn round_index(self, last: u16) -> usize {
+        // `as` saturates and maps NaN to 0; a negative sum truncates to a value ≤ 0.
+        ((self + 0.5) as i32).max(0).min(i32::from(last)) as usize
     }
     #[inline]
     fn uniform<R: rand_core::RngCore + ?Sized>(rng: &mut R) -> Self {
@@ -288,8 +289,8 @@ impl Real for f64 {
         f64::is_finite(self)
     }
     #[inline]
-    fn round_index(self) -> usize {
-        (self + 0.5) as usize
+    fn round_index(self, last: u16) -> usize {
+        ((self + 0.5) as i32).max(0).min(i32::from(last)) as usize
     }
     #[inline]
     fn uniform<R: rand_core::RngCore + ?Sized>(rng: &mut R) -> Self {
