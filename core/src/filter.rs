@@ -11,13 +11,13 @@ use crate::{
 use heapless::Vec;
 use rand_core::{RngCore, SeedableRng};
 
-/// Where one observed dof's weights sit, cached from the layout.
+/// An observed space, cached from the layout: its index, its weights, and where its dofs
+/// start in a sample.
 #[derive(Clone, Copy, Debug)]
-struct ObservedDof {
-    space: u8,
-    /// Read by the board's h(x); the host takes each observed space's dofs at once.
-    #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
-    offset: usize,
+struct ObservedSpace {
+    space: usize,
+    weights: SpaceWeights,
+    first: usize,
 }
 
 /// A running filter: the model's parameters, its storage and its random stream.
@@ -27,7 +27,7 @@ struct ObservedDof {
 #[derive(Debug)]
 pub struct Filter<T: Real, B: Buffers<T>, R: RngCore = Pcg32> {
     params: Params<T>,
-    observed: Vec<ObservedDof, MAX_DOFS>,
+    observed: Vec<ObservedSpace, MAX_SPACES>,
     bases: Vec<Prepared<T>, MAX_SPACES>,
     buffers: B,
     rng: R,
@@ -80,19 +80,20 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             return Err(Error::Parameter);
         }
         let mut observed = Vec::new();
+        let mut first = 0;
         for (g, space) in layout.spaces.iter().enumerate() {
             if space.role != Role::Observed {
                 continue;
             }
-            for d in 0..usize::from(space.dofs) {
-                let offset = layout.weights_offset(g) + d * usize::from(space.basis.count);
-                observed
-                    .push(ObservedDof {
-                        space: g as u8,
-                        offset,
-                    })
-                    .map_err(|_| Error::Layout)?;
-            }
+            let weights = SpaceWeights::of(layout, g).ok_or(Error::Layout)?;
+            observed
+                .push(ObservedSpace {
+                    space: g,
+                    weights,
+                    first,
+                })
+                .map_err(|_| Error::Layout)?;
+            first += weights.dofs;
         }
         let mut bases = Vec::new();
         for space in &layout.spaces {
@@ -281,41 +282,28 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             innovations,
             gain,
         } = self.buffers.parts();
-        let layout = &self.params.layout;
         let present = |d: usize| mask & (1 << d) != 0;
 
         // h(x) for every member: the observed spaces' trajectories at the member's phase.
         #[cfg(not(target_arch = "arm"))]
-        predictions_lanes(
-            layout,
-            &self.observed,
-            &self.bases,
-            ensemble,
-            innovations,
-            n,
-            m,
-        );
+        predictions_lanes(&self.observed, &self.bases, ensemble, innovations, n, m);
         #[cfg(target_arch = "arm")]
-        let mut phi = [T::ZERO; MAX_BASIS];
-        #[cfg(target_arch = "arm")]
-        for (x, h) in ensemble
-            .chunks_exact(n)
-            .zip(innovations.chunks_exact_mut(m))
         {
-            let mut last_space = u8::MAX;
-            for (od, hd) in self.observed.iter().zip(h.iter_mut()) {
-                let Some(space) = layout.spaces.get(usize::from(od.space)) else {
-                    continue;
-                };
-                let b = usize::from(space.basis.count);
-                if od.space != last_space {
-                    if let Some(basis) = self.bases.get(usize::from(od.space)) {
-                        basis.eval(phase_of(x), &mut phi);
+            let (mut phi, mut values) = ([[T::ZERO; 1]; MAX_BASIS], [T::ZERO; MAX_DOFS]);
+            for (x, h) in ensemble
+                .chunks_exact(n)
+                .zip(innovations.chunks_exact_mut(m))
+            {
+                for os in &self.observed {
+                    if let Some(basis) = self.bases.get(os.space) {
+                        basis.eval(phase_of(x), phi.as_flattened_mut());
                     }
-                    last_space = od.space;
+                    os.weights.dots(x, &phi, 0, &mut values);
+                    let dofs = h.iter_mut().skip(os.first).take(os.weights.dofs);
+                    for (hd, &v) in dofs.zip(&values) {
+                        *hd = v;
+                    }
                 }
-                let w = x.get(od.offset..od.offset + b).unwrap_or(&[]);
-                *hd = dot(&phi, w);
             }
         }
 
@@ -721,8 +709,7 @@ fn lane_phases<T: Real>(chunk: &[T], n: usize) -> [T; MEMBER_LANES] {
 /// time: the same values as one member at a time.
 #[cfg(not(target_arch = "arm"))]
 fn predictions_lanes<T: Real>(
-    layout: &Layout<T>,
-    observed: &[ObservedDof],
+    observed: &[ObservedSpace],
     bases: &[Prepared<T>],
     ensemble: &[T],
     h: &mut [T],
@@ -736,26 +723,22 @@ fn predictions_lanes<T: Real>(
         .zip(h.chunks_mut(m * MEMBER_LANES))
     {
         let phases = lane_phases(chunk, n);
-        // The observed dofs come space by space: each space's dofs at once.
-        let mut first = 0;
-        while let Some(od) = observed.get(first) {
-            let g = usize::from(od.space);
-            let (Some(basis), Some(weights)) = (bases.get(g), SpaceWeights::of(layout, g)) else {
-                break;
-            };
-            let dofs = weights.dofs.min(m - first.min(m));
-            basis.eval_lanes(&phases, &mut phi);
+        // Each observed space's dofs at once.
+        for os in observed {
+            if let Some(basis) = bases.get(os.space) {
+                basis.eval_lanes(&phases, &mut phi);
+            }
             for (l, (x, hm)) in chunk
                 .chunks_exact(n)
                 .zip(hs.chunks_exact_mut(m))
                 .enumerate()
             {
-                weights.dots(x, &phi, l, &mut values);
-                if let Some(hd) = hm.get_mut(first..first + dofs) {
-                    hd.copy_from_slice(&values[..dofs]);
+                os.weights.dots(x, &phi, l, &mut values);
+                let dofs = hm.iter_mut().skip(os.first).take(os.weights.dofs);
+                for (hd, &v) in dofs.zip(&values) {
+                    *hd = v;
                 }
             }
-            first += dofs.max(1);
         }
     }
 }
@@ -828,7 +811,7 @@ fn space_dots<T: Real>(
 
 /// Where a space's weights sit in a member, and their shape: looked up once per pass over the
 /// members (the layout walk it takes had cost more per member than the space's dots).
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 struct SpaceWeights {
     start: usize,
     basis: usize,
@@ -858,58 +841,69 @@ impl SpaceWeights {
         let weights = x
             .get(self.start..self.start + self.basis * self.dofs)
             .unwrap_or(&[]);
-        // The host runs every dof's sum side by side, function after function (each sum the
-        // same, in order): `dofs_dots` for the space's dof count, when it has one.
-        #[cfg(not(target_arch = "arm"))]
-        {
-            macro_rules! by_dofs {
-                ($($d:literal)*) => {
-                    match self.dofs {
-                        $($d => return dofs_dots::<T, L, $d>(weights, self.basis, phi, l, out),)*
-                        _ => {}
-                    }
-                };
-            }
-            by_dofs!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+        // Every dof's sum side by side, function after function, in registers (each sum the
+        // same, in order; one function's D weights are one vector on the host). Written out
+        // per dof count: the board's size-optimised build would not unroll a loop over them.
+        macro_rules! by_dofs {
+            ($($d:literal: [$($i:literal)*])*) => {
+                match self.dofs {
+                    $($d if weights.len() == $d * self.basis => {
+                        let mut sums = [T::ZERO; $d];
+                        for (p, w) in phi.iter().zip(weights.chunks_exact($d)) {
+                            let Ok::<&[T; $d], _>(w) = w.try_into() else {
+                                break;
+                            };
+                            let f = p[l % L];
+                            $(sums[$i] += f * w[$i];)*
+                        }
+                        out[..$d].copy_from_slice(&sums);
+                        return;
+                    })*
+                    _ => {}
+                }
+            };
         }
-        for (o, w) in out.iter_mut().zip(weights.chunks_exact(self.basis)) {
-            *o = dot_lane(phi, l, w);
-        }
+        by_dofs!(
+            1: [0]
+            2: [0 1]
+            3: [0 1 2]
+            4: [0 1 2 3]
+            5: [0 1 2 3 4]
+            6: [0 1 2 3 4 5]
+            7: [0 1 2 3 4 5 6]
+            8: [0 1 2 3 4 5 6 7]
+            9: [0 1 2 3 4 5 6 7 8]
+            10: [0 1 2 3 4 5 6 7 8 9]
+            11: [0 1 2 3 4 5 6 7 8 9 10]
+            12: [0 1 2 3 4 5 6 7 8 9 10 11]
+            13: [0 1 2 3 4 5 6 7 8 9 10 11 12]
+            14: [0 1 2 3 4 5 6 7 8 9 10 11 12 13]
+            15: [0 1 2 3 4 5 6 7 8 9 10 11 12 13 14]
+            16: [0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15]
+        );
+        strided_dots(weights, self.dofs, phi, l, out);
     }
 }
 
-/// [`SpaceWeights::dots`] for a space of `D` dofs: the D sums in registers, each over the
-/// functions in order.
-#[cfg(not(target_arch = "arm"))]
+/// Every dof's φ·w_d from a space's `weights` (function after function, `dofs` values each),
+/// one dof after another.
 #[inline]
-fn dofs_dots<T: Real, const L: usize, const D: usize>(
+fn strided_dots<T: Real, const L: usize>(
     weights: &[T],
-    basis: usize,
+    dofs: usize,
     phi: &[[T; L]; MAX_BASIS],
     l: usize,
     out: &mut [T; MAX_DOFS],
 ) {
-    if weights.len() != D * basis || D > MAX_DOFS {
-        for (o, w) in out.iter_mut().zip(weights.chunks_exact(basis.max(1))) {
-            *o = dot_lane(phi, l, w);
-        }
-        return;
+    let functions = weights.chunks_exact(dofs.max(1));
+    for (d, o) in out.iter_mut().enumerate().take(dofs) {
+        *o = phi
+            .iter()
+            .zip(functions.clone())
+            .fold(T::ZERO, |acc, (p, w)| {
+                acc + p[l % L] * w.get(d).copied().unwrap_or(T::ZERO)
+            });
     }
-    let rows: [&[T]; D] = core::array::from_fn(|d| weights.get(d * basis..).unwrap_or(&[]));
-    // The shortest row bounds the loop.
-    let len = rows
-        .iter()
-        .fold(basis.min(MAX_BASIS), |acc, r| acc.min(r.len()));
-    // Each row cut to exactly `len` (never short of it): then no index below is checked.
-    let rows = rows.map(|r| &r[..len]);
-    let mut sums = [T::ZERO; D];
-    for k in 0..len {
-        let f = phi[k][l % L];
-        for (s, r) in sums.iter_mut().zip(&rows) {
-            *s += f * r[k];
-        }
-    }
-    out[..D].copy_from_slice(&sums);
 }
 
 /// Running mean and variance over the ensemble, shifted by the first member for stability.
@@ -1256,21 +1250,6 @@ fn members_abs_max<T: Real>(ensemble: &[T], n: usize, range: core::ops::Range<us
     ensemble.chunks_exact(n.max(1)).fold(T::ZERO, |acc, x| {
         acc.max_of(T::abs_max(x.get(range.clone()).unwrap_or(&[])))
     })
-}
-
-#[inline]
-#[cfg(target_arch = "arm")]
-fn dot<T: Real>(a: &[T], b: &[T]) -> T {
-    a.iter().zip(b).fold(T::ZERO, |acc, (&x, &y)| acc + x * y)
-}
-
-/// As [`dot`] with the basis values of lane `l` of `phi` (function after function, the lanes
-/// side by side; `L` = 1 is one member's).
-#[inline]
-fn dot_lane<T: Real, const L: usize>(phi: &[[T; L]; MAX_BASIS], l: usize, w: &[T]) -> T {
-    phi.iter()
-        .zip(w)
-        .fold(T::ZERO, |acc, (p, &y)| acc + p[l % L] * y)
 }
 
 /// y ← y + a·x

@@ -53,8 +53,10 @@ impl<T: Real> Space<T> {
 
 /// The state layout of a model: its spaces and the LMO order.
 ///
-/// The weights of space g follow the LMO terms, space after space; within a space, dof after
-/// dof, each dof's B_g weights contiguous. The LMO terms ℓ = [vec L, vec L', …] map the task
+/// The weights of space g follow the LMO terms, space after space; within a space, basis
+/// function after basis function, each function's D_g weights (one per dof) contiguous: weight
+/// (d, k) of space g is at [`Layout::weight_index`]`(g, d, k)` = start + k·D_g + d. (The
+/// filter's sums over the functions then take every dof of a space in one vector.) The LMO terms ℓ = [vec L, vec L', …] map the task
 /// space (n = D_T) to the joint space (m = D_J); each term is an m×n matrix stored column-major
 /// (nalgebra's order), derivatives taken with respect to the phase.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -168,17 +170,35 @@ impl<T: Real> Layout<T> {
         self.weights_offset(self.spaces.len())
     }
 
-    /// The weights of dof `d` of space `g` inside a member's state; empty when out of range.
-    pub fn dof_weights<'x>(&self, x: &'x [T], g: usize, d: usize) -> &'x [T] {
-        let Some(space) = self.spaces.get(g) else {
-            return &[];
+    /// Where weight `k` (basis function k) of dof `d` of space `g` sits in a member's state;
+    /// `None` when out of range.
+    pub fn weight_index(&self, g: usize, d: usize, k: usize) -> Option<usize> {
+        let space = self.spaces.get(g)?;
+        let (dofs, b) = (usize::from(space.dofs), usize::from(space.basis.count));
+        (d < dofs && k < b).then(|| self.weights_offset(g) + k * dofs + d)
+    }
+
+    /// The B_g weights of dof `d` of space `g` inside a member's state, function after
+    /// function (every D_g-th value of the space's weights); empty when out of range.
+    pub fn dof_weights<'x>(
+        &self,
+        x: &'x [T],
+        g: usize,
+        d: usize,
+    ) -> core::iter::StepBy<core::iter::Skip<core::slice::Iter<'x, T>>> {
+        let (start, dofs, b) = self.spaces.get(g).map_or((0, 1, 0), |s| {
+            (
+                self.weights_offset(g),
+                usize::from(s.dofs),
+                usize::from(s.basis.count),
+            )
+        });
+        let all = if d < dofs {
+            x.get(start..start + dofs * b).unwrap_or(&[])
+        } else {
+            &[]
         };
-        let b = usize::from(space.basis.count);
-        let start = self.weights_offset(g) + d * b;
-        if d >= usize::from(space.dofs) {
-            return &[];
-        }
-        x.get(start..start + b).unwrap_or(&[])
+        all.iter().skip(d).step_by(dofs.max(1))
     }
 
     /// LMO term `k` (L for 0, L' for 1, …) of a member's state as an m×n matrix view.
@@ -247,16 +267,24 @@ mod tests {
     fn named_views_point_at_the_right_entries() {
         let l = ur5();
         let x: std::vec::Vec<f64> = (0..158).map(f64::from).collect();
+        // Space 1 (3 dofs × 9 functions) starts at 2 + 36 + 39; dof 2 is every third value.
+        let start = 2 + 36 + 39;
+        let expected: std::vec::Vec<f64> = (0..9).map(|k| x[start + 3 * k + 2]).collect();
         assert_eq!(
-            l.dof_weights(&x, 1, 2),
-            &x[2 + 36 + 39 + 18..2 + 36 + 39 + 27]
+            l.dof_weights(&x, 1, 2)
+                .copied()
+                .collect::<std::vec::Vec<_>>(),
+            expected
         );
+        assert_eq!(l.weight_index(1, 2, 4), Some(start + 14));
+        assert_eq!(l.weight_index(1, 3, 0), None);
+        assert_eq!(l.weight_index(1, 0, 9), None);
         let lp = l.lmo_term(&x, 1).unwrap();
         assert_eq!((lp.nrows(), lp.ncols()), (6, 3));
         assert_eq!(lp[(1, 0)], x[2 + 18 + 1]);
         assert_eq!(lp[(0, 1)], x[2 + 18 + 6]);
         assert!(l.lmo_term(&x, 2).is_none());
-        assert!(l.dof_weights(&x, 1, 3).is_empty());
+        assert_eq!(l.dof_weights(&x, 1, 3).count(), 0);
     }
 
     #[test]

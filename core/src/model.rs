@@ -5,8 +5,12 @@ use rand_core::{RngCore, SeedableRng};
 
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TNDM";
-/// The format version this build writes and reads.
-pub const VERSION: u16 = 1;
+/// The format version this build writes. Version 2 stores each space's weights function after
+/// function (the in-memory layout, [`crate::Layout`]); version 1 stored them dof after dof and
+/// is still read, its weights put in the new order as they are decoded.
+pub const VERSION: u16 = 2;
+/// The oldest format version this build reads.
+pub const OLDEST_VERSION: u16 = 1;
 /// Bytes before the body.
 pub const HEADER_LEN: usize = 36;
 /// Longest metadata section (UTF-8 text the host writes: names of the model, spaces, columns).
@@ -72,7 +76,7 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
         return Err(Error::Magic);
     }
     let version = u16_at(header, 4).ok_or(Error::Truncated)?;
-    if version != VERSION {
+    if !(OLDEST_VERSION..=VERSION).contains(&version) {
         return Err(Error::Version { found: version });
     }
     let scalar = header.get(6).copied().ok_or(Error::Truncated)?;
@@ -137,11 +141,33 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
     let data = bytes
         .get(data_start..data_start + data_len)
         .ok_or(Error::Body)?;
-    for (v, chunk) in ensemble.iter_mut().zip(data.chunks_exact(T::BYTES)) {
-        *v = T::from_le(chunk).ok_or(Error::Body)?;
-        // What `Filter::new` would refuse is refused here, at load.
-        if !T::within_limit(*v) {
-            return Err(Error::Parameter);
+    let layout = &params.layout;
+    let weights_start = layout.weights_offset(0);
+    for (x, values) in ensemble
+        .chunks_exact_mut(n.max(1))
+        .zip(data.chunks_exact(n.max(1) * T::BYTES))
+    {
+        let mut values = values.chunks_exact(T::BYTES);
+        let mut put = |at: usize| -> Result<(), Error> {
+            let v = T::from_le(values.next().ok_or(Error::Body)?).ok_or(Error::Body)?;
+            // What `Filter::new` would refuse is refused here, at load.
+            if !T::within_limit(v) {
+                return Err(Error::Parameter);
+            }
+            *x.get_mut(at).ok_or(Error::Body)? = v;
+            Ok(())
+        };
+        if header.version >= 2 {
+            (0..n).try_for_each(&mut put)?;
+            continue;
+        }
+        // Version 1: each space's weights dof after dof, read into their places here.
+        (0..weights_start.min(n)).try_for_each(&mut put)?;
+        for (g, space) in layout.spaces.iter().enumerate() {
+            let (start, dofs) = (layout.weights_offset(g), usize::from(space.dofs));
+            for d in 0..dofs {
+                (0..usize::from(space.basis.count)).try_for_each(|k| put(start + k * dofs + d))?;
+            }
         }
     }
     Ok(params)

@@ -193,10 +193,12 @@ fn each_header_check_gives_its_own_error() {
     // Not a model file at all: the length pair is nonsense and so is the magic.
     let text = b"id,x,y,z\n0,0.1,0.2,0.3\n1,0.1,0.2,0.3\n2,0.1,0.2,0.3\n".to_vec();
     assert_eq!(read_header(&text), Err(Error::Magic));
-    assert_eq!(
-        read_header(&edited(4, &2u16.to_le_bytes())),
-        Err(Error::Version { found: 2 })
-    );
+    for version in [0u16, VERSION + 1] {
+        assert_eq!(
+            read_header(&edited(4, &version.to_le_bytes())),
+            Err(Error::Version { found: version })
+        );
+    }
     assert_eq!(
         read_header(&edited(6, &[2])),
         Err(Error::Scalar { found: 2 })
@@ -394,7 +396,7 @@ fn format_matches<T: Real>() {
 
     // Header.
     assert_eq!(&bytes[0..4], &MAGIC);
-    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 1);
+    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), VERSION);
     assert_eq!(bytes[6], T::TAG);
     assert_eq!(bytes[7], 0);
     assert_eq!(u32_at(8) as usize, bytes.len());
@@ -492,4 +494,59 @@ fn the_example_in_format_md_is_what_the_encoder_writes() {
     let len = encode_with_metadata(&params, &ensemble, b"hi", &mut out).unwrap();
     assert_eq!(len, 154);
     assert_eq!(&out[..len], &documented[..]);
+}
+
+/// A version-1 file stored each space's weights dof after dof: it still loads, each weight in
+/// its place in the function-after-function order of version 2.
+#[test]
+fn version_1_files_load_with_their_weights_reordered() {
+    let space = |role, dofs, count| Space {
+        role,
+        dofs,
+        basis: Basis::new(count, 0.05),
+    };
+    let spaces = [
+        space(Role::Observed, 2, 3),
+        space(Role::Task, 1, 2),
+        space(Role::Joint, 2, 2),
+    ];
+    let params = Settings::quiet(2, 1e-3).params(layout(&spaces, 2), 2);
+    let layout = &params.layout;
+    let n = layout.state_len();
+    assert_eq!(n, 2 + 4 + 6 + 2 + 4);
+    let ensemble: Vec<f64> = (0..2 * n).map(|i| i as f64 * 0.01).collect();
+    let mut v2 = vec![0u8; 4096];
+    let len = encode(&params, &ensemble, &mut v2).unwrap();
+    v2.truncate(len);
+
+    // The same model as version 1 wrote it: each member's weights dof after dof.
+    let mut v1 = v2.clone();
+    v1[4..6].copy_from_slice(&1u16.to_le_bytes());
+    let data = HEADER_LEN + read_header(&v2).unwrap().body_len as usize;
+    let mut at = data;
+    for x in ensemble.chunks_exact(n) {
+        let mut file_order: Vec<f64> = x[..layout.weights_offset(0)].to_vec();
+        for (g, space) in layout.spaces.iter().enumerate() {
+            for d in 0..usize::from(space.dofs) {
+                file_order.extend(layout.dof_weights(x, g, d));
+            }
+        }
+        for v in file_order {
+            v1[at..at + 8].copy_from_slice(&v.to_le_bytes());
+            at += 8;
+        }
+    }
+    assert_ne!(
+        v1[data..at],
+        v2[data..at],
+        "the two orders differ for this layout"
+    );
+    reseal(&mut v1);
+
+    let mut decoded = vec![0.0f64; 2 * n];
+    assert_eq!(decode(&v1, &mut decoded).unwrap(), params);
+    assert_eq!(bits(&decoded), bits(&ensemble));
+    let mut decoded = vec![0.0f64; 2 * n];
+    decode(&v2, &mut decoded).unwrap();
+    assert_eq!(bits(&decoded), bits(&ensemble));
 }

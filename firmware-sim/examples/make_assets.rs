@@ -189,7 +189,12 @@ fn member(latent: &Latent, len: usize) -> (Vec<f64>, Vec<f64>) {
     let mut x = vec![0.0, step];
     x.extend(&l0);
     x.extend(l1.iter().zip(&l0).map(|(b, a)| b - a));
-    x.extend(weights.iter().flatten().flatten());
+    // Each space's weights function after function (the state layout): weight k of every dof,
+    // then weight k + 1.
+    for space in &weights {
+        let count = space.first().map_or(0, Vec::len);
+        x.extend((0..count).flat_map(|k| space.iter().map(move |w| w[k])));
+    }
     (x, residual)
 }
 

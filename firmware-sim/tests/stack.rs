@@ -8,14 +8,14 @@ mod common;
 use common::*;
 use tandem_firmware_sim::replay::{Impairments, ManualClock};
 
-/// Stack of the thread that runs the loop: 36 KiB unoptimised (32 KiB stopped being enough when
-/// the basis recurrence came in; unoptimised frames keep every temporary), 8 KiB optimised
-/// (the host's basis evaluation takes 4 members at a time, whose basis values are on the
-/// host's path only; the loop also ran in 6 KiB when this was last tightened, and the board
-/// image, one member at a time, measures 6.1 KiB itself). Both include the test harness's own
-/// use of the thread.
+/// Stack of the thread that runs the loop: 40 KiB unoptimised (32 KiB stopped being enough when
+/// the basis recurrence came in, 36 KiB when the host's basis values went to 8 members side by
+/// side, 64 functions × 8 values per space; unoptimised frames keep every temporary), 8 KiB
+/// optimised (those basis values are on the host's path only; the loop also ran in 6 KiB when
+/// this was last tightened, and the board image, one member at a time, measures 6.1 KiB
+/// itself). Both include the test harness's own use of the thread.
 const STACK_BOUND: usize = if cfg!(debug_assertions) {
-    36 * 1024
+    40 * 1024
 } else {
     8 * 1024
 };

@@ -188,9 +188,11 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
             let b = usize::from(space.basis.count);
             let offset = layout.weights_offset(g);
             let mut res = Vec::with_capacity(usize::from(space.dofs));
-            for d in 0..usize::from(space.dofs) {
+            let dofs = usize::from(space.dofs);
+            for d in 0..dofs {
+                // Function after function within the space (see `Layout`).
                 for j in 0..b {
-                    x[offset + d * b + j] = w[(j, d)];
+                    x[offset + j * dofs + d] = w[(j, d)];
                 }
                 let mse = (0..t)
                     .map(|k| (fitted[(k, d)] - y[(k, d)]).powi(2))

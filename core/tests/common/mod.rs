@@ -361,8 +361,11 @@ fn train_uncached(layout: &Layout<f64>, demos: &[Demo]) -> Vec<f64> {
             let w = ridge_fit(&s.basis, demo.len, dofs, |d, p| {
                 demo.channel(channel + d, p)
             });
-            let at = layout.weights_offset(g);
-            x[at..at + w.len()].copy_from_slice(&w);
+            // `ridge_fit` gives the weights dof after dof.
+            let count = usize::from(s.basis.count);
+            for (i, &v) in w.iter().enumerate() {
+                x[layout.weight_index(g, i / count, i % count).unwrap()] = v;
+            }
             channel += dofs;
         }
     }
@@ -387,7 +390,7 @@ pub fn fit_variance(layout: &Layout<f64>, demos: &[Demo], ensemble: &[f64]) -> V
                     for k in 0..demo.len {
                         let p = demo.phase(k);
                         basis_row(&s.basis, p, &mut phi);
-                        let fit: f64 = phi.iter().zip(w).map(|(a, b)| a * b).sum();
+                        let fit: f64 = phi.iter().zip(w.clone()).map(|(a, b)| a * b).sum();
                         sq += (fit - demo.channel(channel + d, p)).powi(2);
                     }
                     mean += sq / demo.len as f64 / demos.len() as f64;

@@ -343,11 +343,11 @@ fn dof_row(x: &DVector<f64>, dof: &DofWeights) -> (f64, Row) {
     let (mut phi, mut dphi) = (vec![0.0; b], vec![0.0; b]);
     dof.basis
         .eval_with_derivative(x[PHASE], &mut phi, &mut dphi);
-    let w = &x.as_slice()[dof.offset..dof.offset + b];
+    let w: Vec<f64> = (0..b).map(|j| x[dof.at(j)]).collect();
     let mut row = Vec::with_capacity(b + 1);
-    row.push((PHASE, dot(&dphi, w)));
-    row.extend(phi.iter().enumerate().map(|(j, &v)| (dof.offset + j, v)));
-    (dot(&phi, w), row)
+    row.push((PHASE, dot(&dphi, &w)));
+    row.extend(phi.iter().enumerate().map(|(j, &v)| (dof.at(j), v)));
+    (dot(&phi, &w), row)
 }
 
 /// J P Jᵀ for a sparse row J.
@@ -458,7 +458,7 @@ mod tests {
                 let mut phi = vec![0.0; dof.len()];
                 dof.basis.eval(phase, &mut phi);
                 for (j, v) in phi.iter().enumerate() {
-                    h[(i, dof.offset - w0 + j)] = *v;
+                    h[(i, dof.at(j) - w0)] = *v;
                 }
             }
             let y = DVector::from_iterator(present.len(), present.iter().map(|&d| row[d]));
@@ -483,11 +483,11 @@ mod tests {
             let dof = ekf.joint[0];
             let mut phi = vec![0.0; dof.len()];
             dof.basis.eval(phase, &mut phi);
-            let o = dof.offset - w0;
-            let mean: f64 = (0..dof.len()).map(|j| phi[j] * w[o + j]).sum();
+            let o = |j: usize| dof.at(j) - w0;
+            let mean: f64 = (0..dof.len()).map(|j| phi[j] * w[o(j)]).sum();
             let var: f64 = (0..dof.len())
                 .flat_map(|a| (0..dof.len()).map(move |b| (a, b)))
-                .map(|(a, b)| phi[a] * phi[b] * p[(o + a, o + b)])
+                .map(|(a, b)| phi[a] * phi[b] * p[(o(a), o(b))])
                 .sum();
             assert!(close(out.joint.0[0], mean, MAX_ERROR));
             assert!(close(out.joint.1[0], var, MAX_ERROR));

@@ -296,7 +296,7 @@ fn group(basis: Basis<f64>, dofs: &[DofWeights], index: &mut Vec<usize>) -> Grou
         .iter()
         .map(|d| {
             let start = index.len();
-            index.extend(d.offset..d.offset + d.len());
+            index.extend((0..d.len()).map(|j| d.at(j)));
             start
         })
         .collect();
@@ -349,9 +349,14 @@ mod tests {
         let post = ip.posterior(&prefix, phase).unwrap();
 
         let l = &model.params.layout;
-        let index: Vec<usize> = (l.weights_offset(0)..l.weights_offset(1))
-            .chain(l.weights_offset(2)..l.state_len())
-            .collect();
+        // The observed and target spaces' weights, dof after dof (the order `Ip` keeps them in).
+        let dof_major = |g: usize| {
+            let s = l.spaces[g];
+            (0..usize::from(s.dofs)).flat_map(move |d| {
+                (0..usize::from(s.basis.count)).map(move |k| l.weight_index(g, d, k).unwrap())
+            })
+        };
+        let index: Vec<usize> = dof_major(0).chain(dof_major(2)).collect();
         let (mean, cov) = prior(&model, &index);
         let p = mean.len();
         // Σ_w⁻¹ of the information form carries the ridged prior's condition number (2e7

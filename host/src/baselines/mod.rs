@@ -14,16 +14,23 @@ pub use kinematic::{kinematic_map, pseudo_inverse, PINV_RTOL};
 
 use tandem_core::{Basis, Layout, Role};
 
-/// Where one dof's weights sit in a vector of weights, and the basis they multiply.
+/// Where one dof's weights sit in a vector of weights, and the basis they multiply: weight j
+/// at `offset + j·stride` (a space's weights are stored function after function).
 #[derive(Clone, Copy, Debug)]
 struct DofWeights {
     basis: Basis<f64>,
     offset: usize,
+    stride: usize,
 }
 
 impl DofWeights {
     fn len(&self) -> usize {
         usize::from(self.basis.count)
+    }
+
+    /// The index of weight `j`.
+    fn at(&self, j: usize) -> usize {
+        self.offset + j * self.stride
     }
 }
 
@@ -32,11 +39,12 @@ fn space_dofs(layout: &Layout<f64>, g: usize) -> Vec<DofWeights> {
     let Some(space) = layout.spaces.get(g) else {
         return Vec::new();
     };
-    let b = usize::from(space.basis.count);
-    (0..usize::from(space.dofs))
+    let dofs = usize::from(space.dofs);
+    (0..dofs)
         .map(|d| DofWeights {
             basis: space.basis,
-            offset: layout.weights_offset(g) + d * b,
+            offset: layout.weights_offset(g) + d,
+            stride: dofs,
         })
         .collect()
 }
