@@ -648,7 +648,8 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
 }
 
 /// eq. 33: ξ^J* = L ξ^T with the member's current L (the first LMO term, `len`×`dt`,
-/// column-major).
+/// column-major). Inlined in the host's optimised builds.
+#[cfg_attr(not(any(target_arch = "arm", debug_assertions)), inline(always))]
 fn map_task<T: Real>(x: &[T], xt: &[T; MAX_DOFS], dt: usize, out: &mut [T; MAX_DOFS], len: usize) {
     // The host takes each column as a whole block of MAX_DOFS entries (one vector; the entries
     // past `len` belong to the next column or the weights and are dropped) whenever the member
@@ -829,8 +830,10 @@ impl SpaceWeights {
     }
 
     /// The space's value in every dof at the member's phase: `out[d]` = φ·w_d of member `x`,
-    /// φ the basis values of lane `l`.
-    #[inline]
+    /// φ the basis values of lane `l`. Inlined in the host's optimised builds (not in debug
+    /// builds, whose frames would keep a copy of every arm's sums).
+    #[cfg_attr(any(target_arch = "arm", debug_assertions), inline)]
+    #[cfg_attr(not(any(target_arch = "arm", debug_assertions)), inline(always))]
     fn dots<T: Real, const L: usize>(
         &self,
         x: &[T],
