@@ -245,6 +245,14 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             set(x, PHASE_VELOCITY, v.clamp_to(vmin, vmax));
             if order > 0 {
                 let terms = x.get_mut(lmo.clone()).unwrap_or(&mut []);
+                // Order 2 on the host: L ← L + Δ·L', the Taylor step's one axpy, without its
+                // general loop's set-up per member (the same operations).
+                #[cfg(not(target_arch = "arm"))]
+                match terms.split_at_mut_checked(term) {
+                    Some((l, l1)) if order == 2 => axpy(l, next - phase, l1),
+                    _ => lmo::taylor_step(terms, term, order, next - phase),
+                }
+                #[cfg(target_arch = "arm")]
                 lmo::taylor_step(terms, term, order, next - phase);
                 if noise.lmo > T::ZERO {
                     for l in terms.iter_mut() {
