@@ -120,3 +120,39 @@ pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Err
     let path = path.into();
     move |source| Error::Io { path, source }
 }
+
+/// The one-line message the command line prints for `err`: its own text, then each cause's
+/// that the text before it does not already end with (this crate's errors quote their source,
+/// so printing the whole chain would say it twice).
+pub fn report(err: &anyhow::Error) -> String {
+    let mut chain = err.chain().map(ToString::to_string);
+    let mut text = chain.next().unwrap_or_default();
+    for cause in chain {
+        if !text.ends_with(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_error_is_reported_once() {
+        let err = anyhow::Error::from(Error::Model {
+            path: "m.tdm".into(),
+            source: tandem_core::Error::Version { found: 3 },
+        });
+        assert_eq!(report(&err), "m.tdm: unsupported model format version 3");
+        let err = err.context("loading the model");
+        assert_eq!(
+            report(&err),
+            "loading the model: m.tdm: unsupported model format version 3"
+        );
+        let err = anyhow::Error::from(Error::Usage("no such config".into()));
+        assert_eq!(report(&err), "no such config");
+    }
+}

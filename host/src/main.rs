@@ -126,7 +126,7 @@ fn main() -> ExitCode {
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", tandem_host::error::report(&err));
             let usage = err
                 .downcast_ref::<tandem_host::Error>()
                 .is_some_and(|e| matches!(e, tandem_host::Error::Usage(_)));
