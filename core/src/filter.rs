@@ -245,14 +245,6 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             set(x, PHASE_VELOCITY, v.clamp_to(vmin, vmax));
             if order > 0 {
                 let terms = x.get_mut(lmo.clone()).unwrap_or(&mut []);
-                // Order 2 on the host: L ← L + Δ·L', the Taylor step's one axpy, without its
-                // general loop's set-up per member (the same operations).
-                #[cfg(not(target_arch = "arm"))]
-                match terms.split_at_mut_checked(term) {
-                    Some((l, l1)) if order == 2 => axpy(l, next - phase, l1),
-                    _ => lmo::taylor_step(terms, term, order, next - phase),
-                }
-                #[cfg(target_arch = "arm")]
                 lmo::taylor_step(terms, term, order, next - phase);
                 if noise.lmo > T::ZERO {
                     for l in terms.iter_mut() {
@@ -631,10 +623,19 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         );
         let (dt, dj) = (dt.min(MAX_DOFS), dj.min(MAX_DOFS));
         let (mu, mu_star) = (joint.mean, mapped.mean);
+        // The two spaces looked up once, not per member (as the estimate does).
+        let task = self.bases.get(tg).zip(SpaceWeights::of(layout, tg));
+        let joint_space = self.bases.get(jg).zip(SpaceWeights::of(layout, jg));
         for x in self.buffers.ensemble().chunks_exact(self.n.max(1)) {
             let delta = phase_of(x);
-            space_values(layout, &self.bases, x, tg, delta, &mut phi, &mut xt);
-            space_values(layout, &self.bases, x, jg, delta, &mut phi, &mut xj);
+            if let Some((basis, weights)) = task {
+                basis.eval(delta, phi.as_flattened_mut());
+                weights.dots(x, &phi, 0, &mut xt);
+            }
+            if let Some((basis, weights)) = joint_space {
+                basis.eval(delta, phi.as_flattened_mut());
+                weights.dots(x, &phi, 0, &mut xj);
+            }
             map_task(x, &xt, dt, &mut xm, dj);
             for i in 0..dj {
                 for j in 0..dj {
@@ -785,36 +786,6 @@ fn phase_of<T: Real>(x: &[T]) -> T {
 fn set<T: Real>(x: &mut [T], at: usize, value: T) {
     if let Some(v) = x.get_mut(at) {
         *v = value;
-    }
-}
-
-/// The values of every dof of space `g` at `phase` from a member's weights.
-fn space_values<T: Real>(
-    layout: &Layout<T>,
-    bases: &[Prepared<T>],
-    x: &[T],
-    g: usize,
-    phase: T,
-    phi: &mut [[T; 1]; MAX_BASIS],
-    out: &mut [T; MAX_DOFS],
-) {
-    let Some(basis) = bases.get(g) else {
-        return;
-    };
-    basis.eval(phase, phi.as_flattened_mut());
-    space_dots(layout, x, g, phi, out);
-}
-
-/// As [`space_values`] with the basis values at the member's phase already in `phi`.
-fn space_dots<T: Real>(
-    layout: &Layout<T>,
-    x: &[T],
-    g: usize,
-    phi: &[[T; 1]; MAX_BASIS],
-    out: &mut [T; MAX_DOFS],
-) {
-    if let Some(weights) = SpaceWeights::of(layout, g) {
-        weights.dots(x, phi, 0, out);
     }
 }
 

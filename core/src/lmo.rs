@@ -9,6 +9,15 @@ pub fn taylor_step<T: Real>(terms: &mut [T], term: usize, order: usize, delta: T
     if term == 0 || order < 2 {
         return;
     }
+    if order == 2 {
+        // L ← L + Δ·L' alone (the loop below does the same, with its set-up per call).
+        if let Some((l, rest)) = terms.split_at_mut_checked(term) {
+            if let Some(l1) = rest.get(..term) {
+                add_scaled(l, delta, l1);
+            }
+        }
+        return;
+    }
     for k in 0..order - 1 {
         let Some((head, tail)) = terms.split_at_mut_checked((k + 1) * term) else {
             return;
