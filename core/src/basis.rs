@@ -252,9 +252,7 @@ impl<T: Real> Prepared<T> {
             for (l, &phase) in phases.iter().enumerate() {
                 let mut one = [T::ZERO; MAX_BASIS];
                 self.eval(phase, &mut one);
-                for (o, &v) in out.iter_mut().zip(&one).take(count) {
-                    o[l] = v;
-                }
+                set_lane(out, l, &one, count);
             }
             return;
         }
@@ -279,17 +277,18 @@ impl<T: Real> Prepared<T> {
             let k = lowest;
             let ahead = nearest.map(|n| n > k);
             let (below, from_k) = rows.split_at_mut(k.min(rows.len()));
-            let Some((row_k, above)) = from_k.split_first_mut() else {
-                return;
-            };
-            let (mut value, mut ratio) = (peak, up);
-            for row in above.iter_mut() {
-                *row = walk_step(&mut value, &mut ratio, q, &ahead, false);
-            }
-            let (mut value, mut ratio) = (peak, down);
-            *row_k = walk_step(&mut value, &mut ratio, q, &ahead, true);
-            for row in below.iter_mut().rev() {
-                *row = walk_step(&mut value, &mut ratio, q, &ahead, true);
+            // k < count, so `from_k` holds row k: the `if` never skips (and never skips the
+            // normalisation and direct fallbacks below).
+            if let Some((row_k, above)) = from_k.split_first_mut() {
+                let (mut value, mut ratio) = (peak, up);
+                for row in above.iter_mut() {
+                    *row = walk_step(&mut value, &mut ratio, q, &ahead, false);
+                }
+                let (mut value, mut ratio) = (peak, down);
+                *row_k = walk_step(&mut value, &mut ratio, q, &ahead, true);
+                for row in below.iter_mut().rev() {
+                    *row = walk_step(&mut value, &mut ratio, q, &ahead, true);
+                }
             }
         } else {
             for (l, &k) in nearest.iter().enumerate() {
@@ -343,10 +342,23 @@ impl<T: Real> Prepared<T> {
             if !self.walkable(u) {
                 let mut one = [T::ZERO; MAX_BASIS];
                 b.eval_direct(phase, &mut one);
-                for (o, &v) in out.iter_mut().zip(&one).take(count) {
-                    o[l] = v;
-                }
+                set_lane(out, l, &one, count);
             }
+        }
+    }
+}
+
+/// Writes one phase's `count` values into lane `l` of [`Prepared::eval_lanes`]' rows.
+#[inline]
+fn set_lane<T: Real, const L: usize>(
+    out: &mut [[T; L]; MAX_BASIS],
+    l: usize,
+    values: &[T; MAX_BASIS],
+    count: usize,
+) {
+    for (o, &v) in out.iter_mut().zip(values).take(count) {
+        if let Some(o) = o.get_mut(l) {
+            *o = v;
         }
     }
 }
