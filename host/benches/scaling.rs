@@ -5,7 +5,8 @@
 //! step over a replay, and prints per size the time, its ratio to the sweep's first size (the
 //! baseline measured in the same run), the time per unit of the swept size (flat when the cost
 //! is linear) and, where it is affordable, the EKF's time and the EKF/EnKF ratio. Timings are
-//! medians of batches of steps; the machine's load moves them by ±30 %.
+//! medians of batches of steps, each size timed in three passes over the sweep and given the
+//! median of its passes; the machine's load still moves them by ±30 % from run to run.
 
 use std::{hint::black_box, path::Path, time::Instant};
 use tandem_host::{
@@ -16,6 +17,10 @@ use tandem_host::{
 const BASIS: usize = 16;
 /// Training demos (E above this draws the other members from the demos' Gaussian).
 const DEMOS: usize = 60;
+/// Passes over each sweep's sizes (see `sweep`).
+const PASSES: usize = 3;
+/// Seconds of steps per size and pass.
+const BUDGET: f64 = 0.2;
 /// Largest N at which the EKF (O(N³) per step) is timed.
 const EKF_MAX_N: usize = 500;
 
@@ -60,14 +65,25 @@ fn config(m: usize, other: usize, e: usize) -> (Config, Vec<String>) {
 }
 
 /// `DEMOS` demos of 150–250 samples over `columns`, each column a sum of three sinusoids.
+/// Each demo's length and each column's curve come from their own stream of `seed`, so that
+/// the sweeps over N share their demos' lengths and observed curves and differ only in the
+/// columns added (a shared stream had given every N its own phase behaviour, and the N sweep
+/// a bump at N = 50 and 98 that came from the data, not from N).
 fn demos(columns: &[String], seed: u64) -> Vec<Demo> {
-    let mut rng = Lcg(seed);
     (0..DEMOS)
         .map(|i| {
-            let t = 150 + (rng.next() * 100.0) as usize;
-            let waves: Vec<[f64; 6]> = columns
-                .iter()
-                .map(|_| std::array::from_fn(|_| rng.next()))
+            // Stream 0 for the length, 1 + c for column c; a few draws mix the seed in.
+            let stream = |k: u64| {
+                let mut rng = Lcg(seed ^ ((i as u64 + 1) << 40) ^ (k << 16));
+                (0..4).for_each(|_| _ = rng.next());
+                rng
+            };
+            let t = 150 + (stream(0).next() * 100.0) as usize;
+            let waves: Vec<[f64; 6]> = (0..columns.len())
+                .map(|c| {
+                    let mut rng = stream(c as u64 + 1);
+                    std::array::from_fn(|_| rng.next())
+                })
                 .collect();
             let samples = (0..t)
                 .map(|k| {
@@ -98,7 +114,7 @@ fn demos(columns: &[String], seed: u64) -> Vec<Demo> {
 
 fn model(m: usize, other: usize, e: usize) -> (Model, Vec<Vec<f64>>) {
     let (config, columns) = config(m, other, e);
-    let set = demos(&columns, 7 + (m * 1000 + other) as u64);
+    let set = demos(&columns, 7 + (m * 1000) as u64);
     let model = train(&set[1..], &config).expect("training");
     let rows =
         observed_rows(&set[0], &config.observed_columns(), Path::new("scaling")).expect("rows");
@@ -145,7 +161,7 @@ fn enkf_us(model: &Model, rows: &[Vec<f64>]) -> f64 {
             }
             black_box(filter.step(Some(black_box(&rows[k % rows.len()]))).ok());
         },
-        0.5,
+        BUDGET,
     )
 }
 
@@ -161,7 +177,7 @@ fn ekf_us(model: &Model, rows: &[Vec<f64>]) -> Option<f64> {
             }
             black_box(ekf.step(Some(black_box(&rows[k % rows.len()]))));
         },
-        0.5,
+        BUDGET,
     ))
 }
 
@@ -184,14 +200,30 @@ fn sweep(
         "ekf µs",
         "ekf/enkf"
     );
+    // Every size timed once per pass, the passes one after another, each size's figure the
+    // median over the passes: a slow spell of the machine then moves every size alike instead
+    // of the sizes it happens to fall on.
+    let models: Vec<_> = sizes
+        .iter()
+        .map(|&(m, other, e)| model(m, other, e))
+        .collect();
+    let mut enkf = vec![Vec::new(); models.len()];
+    let mut ekf = vec![Vec::new(); models.len()];
+    for _ in 0..PASSES {
+        for (k, (model, rows)) in models.iter().enumerate() {
+            enkf[k].push(enkf_us(model, rows));
+            if let Some(t) = ekf_us(model, rows) {
+                ekf[k].push(t);
+            }
+        }
+    }
     let mut first = None;
     let mut points = Vec::new();
-    for &(m, other, e) in sizes {
-        let (model, rows) = model(m, other, e);
-        let t = enkf_us(&model, &rows);
+    for (k, (model, _)) in models.iter().enumerate() {
+        let t = median(&mut enkf[k]);
         let base = *first.get_or_insert(t);
-        let ekf = ekf_us(&model, &rows);
-        points.push((value(&model) as f64, t));
+        let ekf = (!ekf[k].is_empty()).then(|| median(&mut ekf[k]));
+        points.push((value(model) as f64, t));
         println!(
             "{:>5} {:>5} {:>5} {:>11.2} {:>8.2} {:>13.4} {:>11} {:>9}",
             model.n(),
@@ -199,7 +231,7 @@ fn sweep(
             model.m(),
             t,
             t / base,
-            t / value(&model) as f64,
+            t / value(model) as f64,
             ekf.map_or("—".into(), |v| format!("{v:.1}")),
             ekf.map_or("—".into(), |v| format!("{:.1}", v / t)),
         );
