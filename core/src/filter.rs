@@ -909,9 +909,9 @@ impl<T: Real> Moments<T> {
         }
     }
 
-    /// Adds a member's values, the first `len` entries of `v`. The host runs every entry (one
-    /// pass of vector instructions, the entries past `len` computed and never read); the board
-    /// only the `len` it needs.
+    /// Adds a member's values, the first `len` entries of `v`. The host runs the first 8 entries
+    /// or all 16 (one or two vectors of f32, the entries past `len` computed and never read);
+    /// the board only the `len` it needs.
     #[cfg_attr(target_arch = "arm", inline)]
     #[cfg_attr(not(target_arch = "arm"), inline(always))]
     fn add(&mut self, v: &[T; MAX_DOFS]) {
@@ -919,6 +919,17 @@ impl<T: Real> Moments<T> {
             self.shift = *v;
         }
         self.count += 1;
+        #[cfg(not(target_arch = "arm"))]
+        if self.len <= MAX_DOFS / 2 {
+            // Half the entries (one AVX2 vector of f32) when that covers `len`.
+            let sums = self.sum.iter_mut().zip(&mut self.sum_sq);
+            for ((s, q), (&x, &c)) in sums.zip(v.iter().zip(&self.shift)).take(MAX_DOFS / 2) {
+                let u = x - c;
+                *s += u;
+                *q += u * u;
+            }
+            return;
+        }
         #[cfg(not(target_arch = "arm"))]
         let len = MAX_DOFS;
         #[cfg(target_arch = "arm")]
