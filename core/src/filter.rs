@@ -445,7 +445,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let gain_max = T::abs_max(gain);
         let bound = gain_max * largest * T::from_usize(m);
         let start = self.weights_start;
-        let head = members_abs_max(ensemble, n, 0..start);
+        let head = members_head_max(ensemble, n, start);
         let fits = |weights: T| gain_max.is_finite() && bound + head.max_of(weights) < T::LIMIT;
         if !fits(self.weights_bound) {
             // The running bound may be loose: decide on the exact maximum.
@@ -1238,6 +1238,32 @@ fn add_gain3_wide<'a, T: Real, const W: usize>(
     }
 }
 
+/// The largest |x| over the first `start` entries of every member (the phase, its velocity and
+/// the LMO), for the overflow check, which takes it only as `head.max_of(w)` with `w` at least
+/// every weight's |x|. The host scans each member's first ⌈start/16⌉·16 entries instead, in
+/// whole vectors into one set of lanes for all the members: the weights it takes in past
+/// `start` are at most `w`, so every decision is the exact maximum's (per member, a call,
+/// a tail and a horizontal maximum had cost more than the scan).
+fn members_head_max<T: Real>(ensemble: &[T], n: usize, start: usize) -> T {
+    #[cfg(not(target_arch = "arm"))]
+    {
+        const W: usize = 16;
+        let span = start.div_ceil(W) * W;
+        if span <= n {
+            let mut lanes = [T::ZERO; W];
+            for x in ensemble.chunks_exact(n.max(1)) {
+                for chunk in x.get(..span).unwrap_or_default().chunks_exact(W) {
+                    for (l, &v) in lanes.iter_mut().zip(chunk) {
+                        *l = l.max_of(v.abs());
+                    }
+                }
+            }
+            return lanes.iter().fold(T::ZERO, |acc, &l| acc.max_of(l));
+        }
+    }
+    members_abs_max(ensemble, n, 0..start)
+}
+
 /// The largest |x| over the entries `range` of every member (N = `n` values) of `ensemble`.
 fn members_abs_max<T: Real>(ensemble: &[T], n: usize, range: core::ops::Range<usize>) -> T {
     ensemble.chunks_exact(n.max(1)).fold(T::ZERO, |acc, x| {
@@ -1290,6 +1316,39 @@ mod tests {
         (0..len)
             .map(|_| centre + f32::uniform(&mut rng) - 0.5)
             .collect()
+    }
+
+    /// The host's head maximum, which also takes in some weights, decides as the exact one:
+    /// with the weights' maximum (or anything above it) it gives the same value, whether the
+    /// head or a weight holds the largest |x|.
+    #[test]
+    fn the_head_maximum_decides_as_the_exact_one() {
+        let e = 5;
+        for (n, start) in [
+            (3, 2),
+            (40, 38),
+            (158, 38),
+            (242, 86),
+            (31, 4),
+            (17, 16),
+            (16, 16),
+        ] {
+            for (seed, scale) in [(1, 1.0f32), (2, 1e6), (3, 1e-6)] {
+                let mut ensemble = values(e * n, seed + n as u64, 0.0);
+                // The head's entries scaled, so that either part may hold the maximum.
+                for x in ensemble.chunks_exact_mut(n) {
+                    x[..start].iter_mut().for_each(|v| *v *= scale);
+                }
+                let exact = members_abs_max(&ensemble, n, 0..start);
+                let head = members_head_max(&ensemble, n, start);
+                let weights = members_abs_max(&ensemble, n, start..n);
+                assert!(head >= exact, "n {n}, start {start}");
+                for w in [weights, weights * 2.0] {
+                    let (a, b) = (head.max_of(w), exact.max_of(w));
+                    assert_eq!(a.to_bits(), b.to_bits(), "n {n}, start {start}");
+                }
+            }
+        }
     }
 
     /// Both M = 3 passes give, at every N and on either side of the block widths, the bits of
