@@ -432,7 +432,27 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         }
         let mut largest = T::ZERO;
         let mut draws = Draws::<T>::new(e * (mask & full_mask(m)).count_ones() as usize);
-        for h in innovations.chunks_exact_mut(m) {
+        // With every dof present the draws run along the buffer: the host takes them a batch
+        // at a time, the members whose entries it covers first.
+        #[cfg(not(target_arch = "arm"))]
+        let done = if mask == full_mask(m) {
+            perturb_batches(
+                innovations,
+                values,
+                &mean,
+                &sd,
+                m,
+                &mut draws,
+                &mut self.rng,
+            )
+        } else {
+            (0, T::ZERO)
+        };
+        #[cfg(target_arch = "arm")]
+        let done = (0, T::ZERO);
+        largest = largest.max_of(done.1);
+        let rest = innovations.get_mut(done.0..).unwrap_or_default();
+        for h in rest.chunks_exact_mut(m) {
             let dofs = h.iter_mut().zip(values).zip(mean.iter().zip(&sd));
             for (d, ((v, &y), (&mu, &sdd))) in dofs.enumerate() {
                 if present(d) {
@@ -1238,6 +1258,69 @@ fn add_gain3_wide<'a, T: Real, const W: usize>(
     }
 }
 
+/// The perturbed innovations (eq. 27–28) of every dof present, `BATCH` entries of the buffer
+/// at a time with one batch of draws, as long as whole batches are left: each entry the same
+/// arithmetic on the same draw as one at a time, then the rest of the member the last batch
+/// ended in. Returns how many entries it did (whole members) and the largest |ν| among them.
+#[cfg(not(target_arch = "arm"))]
+fn perturb_batches<T: Real, R: RngCore>(
+    innovations: &mut [T],
+    values: &[T],
+    mean: &[T; MAX_DOFS],
+    sd: &[T; MAX_DOFS],
+    m: usize,
+    draws: &mut Draws<T>,
+    rng: &mut R,
+) -> (usize, T) {
+    const BATCH: usize = 16;
+    let m = m.clamp(1, MAX_DOFS);
+    // Each dof's y, μ and σ repeated along BATCH + m entries: a batch that starts at dof s
+    // reads them from entry s.
+    let mut pattern = [[T::ZERO; MAX_DOFS + BATCH]; 3];
+    for i in 0..m + BATCH {
+        let d = i % m;
+        pattern[0][i] = values.get(d).copied().unwrap_or(T::ZERO);
+        pattern[1][i] = mean[d];
+        pattern[2][i] = sd[d];
+    }
+    let mut largest = [T::ZERO; BATCH];
+    let (mut done, mut at) = (0, 0);
+    for chunk in innovations.chunks_exact_mut(BATCH) {
+        let Some(z) = draws.batch(rng) else {
+            break;
+        };
+        let (Some(y), Some(mu), Some(sdd)) = (
+            pattern[0].get(at..at + BATCH),
+            pattern[1].get(at..at + BATCH),
+            pattern[2].get(at..at + BATCH),
+        ) else {
+            break;
+        };
+        for l in 0..BATCH {
+            let eps = sdd[l] * z[l];
+            chunk[l] = y[l] + eps - (chunk[l] + mu[l]);
+            largest[l] = largest[l].max_of(chunk[l].abs());
+        }
+        done += BATCH;
+        at = (at + BATCH) % m;
+    }
+    // The rest of a member the batches ended inside, one draw at a time: the caller goes on
+    // from a member's start.
+    let mut largest = largest.iter().fold(T::ZERO, |acc, &v| acc.max_of(v));
+    for (i, v) in innovations
+        .iter_mut()
+        .enumerate()
+        .take(done.div_ceil(m) * m)
+        .skip(done)
+    {
+        let d = i % m;
+        let eps = sd[d] * draws.draw(rng);
+        *v = pattern[0][d] + eps - (*v + mean[d]);
+        largest = largest.max_of(v.abs());
+    }
+    (done.div_ceil(m) * m, largest)
+}
+
 /// The largest |x| over the first `start` entries of every member (the phase, its velocity and
 /// the LMO), for the overflow check, which takes it only as `head.max_of(w)` with `w` at least
 /// every weight's |x|. The host scans each member's first ⌈start/16⌉·16 entries instead, in
@@ -1316,6 +1399,48 @@ mod tests {
         (0..len)
             .map(|_| centre + f32::uniform(&mut rng) - 0.5)
             .collect()
+    }
+
+    /// The batched perturbation gives each entry the value of the one-at-a-time formula with
+    /// its own draw, for every dof count and on either side of the batch width, and leaves the
+    /// rest of the draws to the single ones.
+    #[test]
+    fn batched_perturbations_equal_the_one_at_a_time_formula() {
+        for m in [1, 2, 3, 5, 7, 16] {
+            for e in [2, 5, 17, 45] {
+                let len = e * m;
+                let h = values(len, (m * 100 + e) as u64, 0.0);
+                let y = values(m, 7, 0.3);
+                let mut mean = [0.0f32; MAX_DOFS];
+                let mut sd = [0.0f32; MAX_DOFS];
+                for d in 0..m {
+                    (mean[d], sd[d]) = (0.01 * d as f32, 0.1 + 0.01 * d as f32);
+                }
+                let mut rng = Pcg32::seed_from_u64(3);
+                let mut draws = Draws::<f32>::new(len);
+                let mut got = h.clone();
+                let (done, largest) =
+                    perturb_batches(&mut got, &y, &mean, &sd, m, &mut draws, &mut rng);
+                // Whole batches, then the rest of the member the last one ended in.
+                assert_eq!(done, (len / 16 * 16).div_ceil(m) * m, "m {m}, e {e}");
+                let mut reference = Pcg32::seed_from_u64(3);
+                let mut one = Draws::<f32>::new(len);
+                let mut max = 0.0f32;
+                for i in 0..done {
+                    let d = i % m;
+                    let eps = sd[d] * one.draw(&mut reference);
+                    let v = y[d] + eps - (h[i] + mean[d]);
+                    assert_eq!(got[i].to_bits(), v.to_bits(), "m {m}, e {e}, entry {i}");
+                    max = max.max_of(v.abs());
+                }
+                assert_eq!(largest.to_bits(), max.to_bits());
+                assert_eq!(got[done..], h[done..], "entries past the batches untouched");
+                for _ in done..len {
+                    let a = draws.draw(&mut rng);
+                    assert_eq!(a.to_bits(), one.draw(&mut reference).to_bits());
+                }
+            }
+        }
     }
 
     /// The host's head maximum, which also takes in some weights, decides as the exact one:

@@ -177,6 +177,19 @@ impl<T: Real, const L: usize> Normals<T, L> {
         v
     }
 
+    /// The next `L` draws at once, when at least `L` of the announced total are left and none
+    /// of an earlier batch is pending: the values `L` calls of [`Normals::draw`] would give
+    /// (`None`, drawing nothing, otherwise).
+    #[inline]
+    pub fn batch<R: RngCore + ?Sized>(&mut self, rng: &mut R) -> Option<[T; L]> {
+        if self.next < self.len || self.left < L {
+            return None;
+        }
+        self.refill(rng);
+        self.next = self.len;
+        Some(self.values)
+    }
+
     /// The next `L` draws (fewer at the end of the total). Out of line: a call per `L` draws,
     /// and `draw` itself a load and a compare at its call sites.
     #[inline(never)]
@@ -281,6 +294,42 @@ mod tests {
             // Past the total: still the same stream.
             let one: f32 = standard_normal(&mut a);
             assert_eq!(batch.draw(&mut b).to_bits(), one.to_bits());
+        }
+        // Whole batches, mixed with single draws, give the same stream, and none is taken
+        // while single draws of a batch are pending or fewer than a batch are left.
+        for total in [0usize, 15, 16, 40, 100] {
+            let (mut a, mut b) = (Pcg32::seed_from_u64(9), Pcg32::seed_from_u64(9));
+            let mut normals = Normals::<f32, 16>::new(total);
+            let mut taken = 0;
+            while taken < total {
+                // A batch at the start of each 48 draws, single draws after it.
+                let got = if taken % 48 == 0 {
+                    normals.batch(&mut b)
+                } else {
+                    None
+                };
+                let values: std::vec::Vec<f32> = match got {
+                    Some(z) => z.to_vec(),
+                    None => std::vec![normals.draw(&mut b)],
+                };
+                assert!(
+                    got.is_none() || total - taken >= 16,
+                    "a batch past the total"
+                );
+                for v in values {
+                    let one: f32 = standard_normal(&mut a);
+                    assert_eq!(v.to_bits(), one.to_bits(), "draw {taken} of {total}");
+                    taken += 1;
+                }
+                if taken % 48 == 1 {
+                    // A single draw opened a batch: the next one must not skip its rest.
+                    assert!(
+                        normals.batch(&mut b).is_none(),
+                        "a batch over pending draws"
+                    );
+                }
+            }
+            assert_eq!(a.next_u64(), b.next_u64(), "generator after {total}");
         }
         // The tails too: every lane's quantile is the scalar one's.
         let p: [f64; 8] = [1e-12, 0.01, 0.02425, 0.3, 0.5, 0.97575, 0.99, 1.0 - 1e-12];
