@@ -430,12 +430,11 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         for (sdd, &r) in sd.iter_mut().zip(&self.params.measurement_variance).take(m) {
             *sdd = r.sqrt();
         }
-        let mut largest = T::ZERO;
         let mut draws = Draws::<T>::new(e * (mask & full_mask(m)).count_ones() as usize);
         // With every dof present the draws run along the buffer: the host takes them a batch
-        // at a time, the members whose entries it covers first.
+        // at a time, the members whose entries it covers first; `largest` is the largest |ν|.
         #[cfg(not(target_arch = "arm"))]
-        let done = if mask == full_mask(m) {
+        let (done, mut largest) = if mask == full_mask(m) {
             perturb_batches(
                 innovations,
                 values,
@@ -449,15 +448,13 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             (0, T::ZERO)
         };
         #[cfg(target_arch = "arm")]
-        let done = (0, T::ZERO);
-        largest = largest.max_of(done.1);
-        let rest = innovations.get_mut(done.0..).unwrap_or_default();
+        let (done, mut largest) = (0, T::ZERO);
+        let rest = innovations.get_mut(done..).unwrap_or_default();
         for h in rest.chunks_exact_mut(m) {
             let dofs = h.iter_mut().zip(values).zip(mean.iter().zip(&sd));
             for (d, ((v, &y), (&mu, &sdd))) in dofs.enumerate() {
                 if present(d) {
-                    let eps = sdd * draws.draw(&mut self.rng);
-                    *v = y + eps - (*v + mu);
+                    *v = perturbed(y, sdd * draws.draw(&mut self.rng), *v, mu);
                     largest = largest.max_of(v.abs());
                 }
             }
@@ -941,7 +938,9 @@ impl<T: Real> Moments<T> {
         self.count += 1;
         #[cfg(not(target_arch = "arm"))]
         if self.len <= MAX_DOFS / 2 {
-            // Half the entries (one AVX2 vector of f32) when that covers `len`.
+            // Half the entries (one AVX2 vector of f32) when that covers `len`. A loop of its
+            // own: one loop over a count of 8 or 16 chosen at run time was not vectorised alike
+            // (ur5 88.0k → 102.4k instructions a step).
             let sums = self.sum.iter_mut().zip(&mut self.sum_sq);
             for ((s, q), (&x, &c)) in sums.zip(v.iter().zip(&self.shift)).take(MAX_DOFS / 2) {
                 let u = x - c;
@@ -1258,6 +1257,13 @@ fn add_gain3_wide<'a, T: Real, const W: usize>(
     }
 }
 
+/// ν = y + ε − (HA + μ), the perturbed innovation (eq. 27–28) from a member's deviation HA:
+/// the one expression every path takes, so that they round alike.
+#[inline(always)]
+fn perturbed<T: Real>(y: T, eps: T, ha: T, mu: T) -> T {
+    y + eps - (ha + mu)
+}
+
 /// The perturbed innovations (eq. 27–28) of every dof present, `BATCH` entries of the buffer
 /// at a time with one batch of draws, as long as whole batches are left: each entry the same
 /// arithmetic on the same draw as one at a time, then the rest of the member the last batch
@@ -1297,8 +1303,7 @@ fn perturb_batches<T: Real, R: RngCore>(
             break;
         };
         for l in 0..BATCH {
-            let eps = sdd[l] * z[l];
-            chunk[l] = y[l] + eps - (chunk[l] + mu[l]);
+            chunk[l] = perturbed(y[l], sdd[l] * z[l], chunk[l], mu[l]);
             largest[l] = largest[l].max_of(chunk[l].abs());
         }
         done += BATCH;
@@ -1314,8 +1319,7 @@ fn perturb_batches<T: Real, R: RngCore>(
         .skip(done)
     {
         let d = i % m;
-        let eps = sd[d] * draws.draw(rng);
-        *v = pattern[0][d] + eps - (*v + mean[d]);
+        *v = perturbed(pattern[0][d], sd[d] * draws.draw(rng), *v, mean[d]);
         largest = largest.max_of(v.abs());
     }
     (done.div_ceil(m) * m, largest)

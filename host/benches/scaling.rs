@@ -67,8 +67,8 @@ fn config(m: usize, other: usize, e: usize) -> (Config, Vec<String>) {
 /// `DEMOS` demos of 150–250 samples over `columns`, each column a sum of three sinusoids.
 /// Each demo's length and each column's curve come from their own stream of `seed`, so that
 /// the sweeps over N share their demos' lengths and observed curves and differ only in the
-/// columns added (a shared stream had given every N its own phase behaviour, and the N sweep
-/// a bump at N = 50 and 98 that came from the data, not from N).
+/// columns added (a shared stream had given every N its own data and phase behaviour, which
+/// moved the N sweep's points by more than N itself does).
 fn demos(columns: &[String], seed: u64) -> Vec<Demo> {
     (0..DEMOS)
         .map(|i| {
