@@ -56,9 +56,10 @@ impl<T: Real> Space<T> {
 /// The weights of space g follow the LMO terms, space after space; within a space, basis
 /// function after basis function, each function's D_g weights (one per dof) contiguous: weight
 /// (d, k) of space g is at [`Layout::weight_index`]`(g, d, k)` = start + k·D_g + d. (The
-/// filter's sums over the functions then take every dof of a space in one vector.) The LMO terms ℓ = [vec L, vec L', …] map the task
-/// space (n = D_T) to the joint space (m = D_J); each term is an m×n matrix stored column-major
-/// (nalgebra's order), derivatives taken with respect to the phase.
+/// filter's sums over the functions then take every dof of a space in one vector.) The LMO
+/// terms ℓ = [vec L, vec L', …] map the task space (n = D_T) to the joint space (m = D_J); each
+/// term is an m×n matrix stored column-major (nalgebra's order), derivatives taken with respect
+/// to the phase.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Layout<T> {
     /// The spaces, in state order.

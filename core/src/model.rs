@@ -164,9 +164,9 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
         // Version 1: each space's weights dof after dof, read into their places here.
         (0..weights_start.min(n)).try_for_each(&mut put)?;
         for (g, space) in layout.spaces.iter().enumerate() {
-            let (start, dofs) = (layout.weights_offset(g), usize::from(space.dofs));
-            for d in 0..dofs {
-                (0..usize::from(space.basis.count)).try_for_each(|k| put(start + k * dofs + d))?;
+            for d in 0..usize::from(space.dofs) {
+                (0..usize::from(space.basis.count))
+                    .try_for_each(|k| put(layout.weight_index(g, d, k).ok_or(Error::Body)?))?;
             }
         }
     }
