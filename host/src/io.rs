@@ -57,16 +57,17 @@ fn demo_name(path: &Path) -> String {
     )
 }
 
-/// Reads a CSV demo: a header row of column names, then one row of numbers per sample.
+/// Reads a CSV demo: a header row of column names, then one row of numbers per sample. Blank
+/// lines are skipped; the rows errors name are file lines (the header is line 1).
 ///
 /// # Errors
 /// As [`read_demo`].
 pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
-    let file = std::fs::File::open(path).map_err(io(path))?;
+    let bytes = std::fs::read(path).map_err(io(path))?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
-        .from_reader(file);
+        .from_reader(bytes.as_slice());
     let csv_err = |message: String| Error::Csv {
         path: path.to_path_buf(),
         message,
@@ -81,9 +82,18 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
         return Err(csv_err("no header row".into()));
     }
     let mut samples = Vec::new();
-    for (k, record) in reader.records().enumerate() {
-        let line = k + 2;
-        let record = record.map_err(|e| csv_err(format!("row {line}: {e}")))?;
+    let mut record = csv::StringRecord::new();
+    loop {
+        let before = reader.position().clone();
+        match reader.read_record(&mut record) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                let line = start_line(&bytes, e.position().unwrap_or(&before));
+                return Err(csv_err(format!("row {line}: {e}")));
+            }
+        }
+        let line = start_line(&bytes, record.position().unwrap_or(&before));
         if record.len() != columns.len() {
             return Err(csv_err(format!(
                 "row {line}: {} fields, the header has {} columns",
@@ -103,6 +113,23 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
         columns,
         samples,
     })
+}
+
+/// The file line (1-based, the header is line 1) on which the record read from `at` starts.
+///
+/// A row number is the line an editor shows: the csv reader skips blank lines but puts a
+/// record's position before them, so they are counted here; a record spanning lines (a quoted
+/// line break) is named by its first.
+fn start_line(bytes: &[u8], at: &csv::Position) -> usize {
+    let from = usize::try_from(at.byte()).map_or(bytes.len(), |b| b.min(bytes.len()));
+    let blank = bytes[from..]
+        .iter()
+        .take_while(|&&b| b == b'\n' || b == b'\r')
+        .filter(|&&b| b == b'\n')
+        .count();
+    usize::try_from(at.line())
+        .unwrap_or(usize::MAX)
+        .saturating_add(blank)
 }
 
 fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -> Result<f64> {
@@ -289,6 +316,26 @@ mod tests {
         let p = file(dir.path(), "d.csv", "x,y\n1,\n");
         assert!(read_csv(&p, Cells::Required).is_err());
         assert!(read_csv(&p, Cells::MayBeEmpty).unwrap().samples[0][1].is_nan());
+    }
+
+    #[test]
+    fn csv_rows_are_file_lines_blank_lines_included() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = |name: &str, text: &str| {
+            let p = file(dir.path(), name, text);
+            read_csv(&p, Cells::Required).unwrap_err().to_string()
+        };
+        let e = err("a.csv", "x,y\n1,2\n\n\n3,abc\n");
+        assert!(e.contains("row 5,") && e.contains("abc"), "{e}");
+        let e = err("b.csv", "x,y\n\n1,2\n3\n");
+        assert!(e.contains("row 4:") && e.contains("1 fields"), "{e}");
+        let e = err("c.csv", "x,y\r\n1,2\r\n\r\n3,abc\r\n");
+        assert!(e.contains("row 4,"), "{e}");
+        // A quoted cell spanning two lines: the row is the line its record starts on.
+        let e = err("d.csv", "x,y\n\"1\n\",2\n3,abc\n");
+        assert!(e.contains("row 4,"), "{e}");
+        let e = err("e.csv", "\nx,y\n1,abc\n");
+        assert!(e.contains("row 3,"), "{e}");
     }
 
     #[test]
