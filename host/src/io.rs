@@ -40,7 +40,7 @@ pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
 /// Reads one demo file (`.npy` by extension, CSV otherwise).
 ///
 /// # Errors
-/// [`Error::Io`], [`Error::Csv`] (ragged rows, no header), [`Error::Value`] (a cell that is
+/// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice), [`Error::Value`] (a cell that is
 /// not a finite number, naming row and column) or [`Error::Npy`].
 pub fn read_demo(path: &Path, npy_columns: &[String], cells: Cells) -> Result<Demo> {
     if path.extension().and_then(|e| e.to_str()) == Some("npy") {
@@ -80,6 +80,16 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
         .collect();
     if columns.is_empty() || columns.iter().all(String::is_empty) {
         return Err(csv_err("no header row".into()));
+    }
+    // A second column of one name would go unread (a lookup finds the first): say so instead.
+    for (j, name) in columns.iter().enumerate().filter(|(_, c)| !c.is_empty()) {
+        if let Some(i) = columns[..j].iter().position(|c| c == name) {
+            return Err(csv_err(format!(
+                "header: column `{name}` is named twice (columns {} and {})",
+                i + 1,
+                j + 1
+            )));
+        }
     }
     let mut samples = Vec::new();
     let mut record = csv::StringRecord::new();
@@ -336,6 +346,19 @@ mod tests {
         assert!(e.contains("row 4,"), "{e}");
         let e = err("e.csv", "\nx,y\n1,abc\n");
         assert!(e.contains("row 3,"), "{e}");
+    }
+
+    #[test]
+    fn a_column_named_twice_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "a.csv", "x,y, x\n1,2,999\n");
+        for cells in [Cells::Required, Cells::MayBeEmpty] {
+            let e = read_csv(&p, cells).unwrap_err().to_string();
+            assert!(
+                e.contains("a.csv") && e.contains("`x`") && e.contains("columns 1 and 3"),
+                "{e}"
+            );
+        }
     }
 
     #[test]
