@@ -15,11 +15,28 @@ pub enum Cells {
     MayBeEmpty,
 }
 
-/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name.
+/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, every named column.
 ///
 /// # Errors
 /// [`Error::EmptyFolder`] when there are none; otherwise as [`read_demo`].
 pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
+    folder(dir, npy_columns, None)
+}
+
+/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, keeping only the
+/// columns `wanted` (as [`read_demo_columns`]).
+///
+/// # Errors
+/// [`Error::EmptyFolder`] when there are none; otherwise as [`read_demo_columns`].
+pub fn read_folder_columns(
+    dir: &Path,
+    npy_columns: &[String],
+    wanted: &[String],
+) -> Result<Vec<Demo>> {
+    folder(dir, npy_columns, Some(wanted))
+}
+
+fn folder(dir: &Path, npy_columns: &[String], wanted: Option<&[String]>) -> Result<Vec<Demo>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io(dir))?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
@@ -33,20 +50,45 @@ pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
     }
     paths
         .iter()
-        .map(|p| read_demo(p, npy_columns, Cells::Required))
+        .map(|p| demo(p, npy_columns, Cells::Required, wanted))
         .collect()
 }
 
-/// Reads one demo file (`.npy` by extension, CSV otherwise).
+/// Reads one demo file (`.npy` by extension, CSV otherwise), every named column.
 ///
 /// # Errors
-/// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice), [`Error::Value`] (a cell that is
-/// not a finite number, naming row and column) or [`Error::Npy`].
+/// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice),
+/// [`Error::Value`] (a cell that is not a finite number, naming row and column) or
+/// [`Error::Npy`].
 pub fn read_demo(path: &Path, npy_columns: &[String], cells: Cells) -> Result<Demo> {
+    demo(path, npy_columns, cells, None)
+}
+
+/// Reads one demo file (`.npy` by extension, CSV otherwise), keeping only the columns `wanted`,
+/// in the file's order. The cells of other columns are not read (a log's timestamps or notes
+/// may be text), but every row must still have as many cells as the header.
+///
+/// # Errors
+/// As [`read_demo`]; [`Error::MissingColumn`] naming the file when it lacks a wanted column.
+pub fn read_demo_columns(
+    path: &Path,
+    npy_columns: &[String],
+    cells: Cells,
+    wanted: &[String],
+) -> Result<Demo> {
+    demo(path, npy_columns, cells, Some(wanted))
+}
+
+fn demo(
+    path: &Path,
+    npy_columns: &[String],
+    cells: Cells,
+    wanted: Option<&[String]>,
+) -> Result<Demo> {
     if path.extension().and_then(|e| e.to_str()) == Some("npy") {
-        read_npy(path, npy_columns)
+        npy(path, npy_columns, wanted)
     } else {
-        read_csv(path, cells)
+        csv(path, cells, wanted)
     }
 }
 
@@ -57,12 +99,52 @@ fn demo_name(path: &Path) -> String {
     )
 }
 
+/// The indices of the columns to read: those `wanted`, or every named one.
+///
+/// # Errors
+/// [`Error::MissingColumn`] for a wanted column not among `columns`.
+fn kept(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Vec<usize>> {
+    let Some(wanted) = wanted else {
+        return Ok((0..columns.len())
+            .filter(|&i| !columns[i].is_empty())
+            .collect());
+    };
+    if let Some(absent) = wanted.iter().find(|w| !columns.contains(w)) {
+        return Err(Error::MissingColumn {
+            path: path.to_path_buf(),
+            column: absent.clone(),
+            available: columns
+                .iter()
+                .filter(|c| !c.is_empty())
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
+    }
+    Ok((0..columns.len())
+        .filter(|&i| wanted.contains(&columns[i]))
+        .collect())
+}
+
 /// Reads a CSV demo: a header row of column names, then one row of numbers per sample. Blank
-/// lines are skipped; the rows errors name are file lines (the header is line 1).
+/// lines are skipped; the rows errors name are file lines (the header is line 1). A column
+/// without a name (as a trailing comma on every line makes) is not read.
 ///
 /// # Errors
 /// As [`read_demo`].
 pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
+    csv(path, cells, None)
+}
+
+/// Reads the columns `wanted` of a CSV demo, as [`read_demo_columns`].
+///
+/// # Errors
+/// As [`read_demo_columns`].
+pub fn read_csv_columns(path: &Path, cells: Cells, wanted: &[String]) -> Result<Demo> {
+    csv(path, cells, Some(wanted))
+}
+
+fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
@@ -91,6 +173,7 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
             )));
         }
     }
+    let keep = kept(path, &columns, wanted)?;
     let mut samples = Vec::new();
     let mut record = csv::StringRecord::new();
     loop {
@@ -111,16 +194,15 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
                 columns.len()
             )));
         }
-        let row = record
+        let row = keep
             .iter()
-            .zip(&columns)
-            .map(|(cell, column)| parse_cell(cell, cells, path, line, column))
+            .map(|&c| parse_cell(&record[c], cells, path, line, &columns[c]))
             .collect::<Result<Vec<f64>>>()?;
         samples.push(row);
     }
     Ok(Demo {
         name: demo_name(path),
-        columns,
+        columns: keep.iter().map(|&c| columns[c].clone()).collect(),
         samples,
     })
 }
@@ -172,6 +254,10 @@ fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -
 /// [`Error::Npy`] for a bad magic, header, dtype, shape or column count; [`Error::Value`] for a
 /// non-finite value (row = sample index + 1).
 pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
+    npy(path, columns, None)
+}
+
+fn npy(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Demo> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     let npy_err = |message: &str| Error::Npy {
         path: path.to_path_buf(),
@@ -248,9 +334,10 @@ pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
             f64::from(f32::from_le_bytes(b.try_into().unwrap_or([0; 4])))
         }
     };
-    let mut samples = vec![vec![0.0; cols]; rows];
+    let keep = kept(path, columns, wanted)?;
+    let mut samples = vec![vec![0.0; keep.len()]; rows];
     for (r, row) in samples.iter_mut().enumerate() {
-        for (c, v) in row.iter_mut().enumerate() {
+        for (&c, v) in keep.iter().zip(row.iter_mut()) {
             *v = value(if fortran { c * rows + r } else { r * cols + c });
             if !v.is_finite() {
                 return Err(Error::Value {
@@ -264,7 +351,7 @@ pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
     }
     Ok(Demo {
         name: demo_name(path),
-        columns: columns.to_vec(),
+        columns: keep.iter().map(|&c| columns[c].clone()).collect(),
         samples,
     })
 }
@@ -361,6 +448,89 @@ mod tests {
         }
     }
 
+    fn names(names: &[&str]) -> Vec<String> {
+        names.iter().map(|&n| n.to_string()).collect()
+    }
+
+    #[test]
+    fn columns_not_wanted_are_not_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let xy = names(&["y", "x"]);
+        let p = file(dir.path(), "a.csv", "t,x,notes,y\n12:00,1,ok,2\n,3,,4\n");
+        for cells in [Cells::Required, Cells::MayBeEmpty] {
+            let d = read_csv_columns(&p, cells, &xy).unwrap();
+            assert_eq!(d.columns, names(&["x", "y"]));
+            assert_eq!(d.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
+        }
+        // The wanted cells are still checked, and the rows still counted.
+        let p = file(dir.path(), "b.csv", "x,notes,y\n1,ok,2\n3,ok,abc\n");
+        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        assert!(e.to_string().contains("row 3, column `y`"), "{e}");
+        let p = file(dir.path(), "c.csv", "x,notes,y\n1,ok,2\n3,4\n");
+        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        assert!(e.to_string().contains("row 3: 2 fields"), "{e}");
+        // A wanted column the file lacks is named with the file.
+        let p = file(dir.path(), "d.csv", "x,notes\n1,ok\n");
+        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        assert!(
+            matches!(&e, Error::MissingColumn { path, column, .. } if path == &p && column == "y"),
+            "{e}"
+        );
+        // As a folder: b.csv's `abc` is in a column not wanted; c.csv is still ragged.
+        let e = read_folder_columns(dir.path(), &[], &names(&["x"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("c.csv: row 3: 2 fields"), "{e}");
+    }
+
+    #[test]
+    fn a_trailing_comma_on_every_line_is_an_unnamed_column_not_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "a.csv", "x,y,\n1,2,\n3,4,\n");
+        let all = read_csv(&p, Cells::Required).unwrap();
+        assert_eq!(all.columns, names(&["x", "y"]));
+        assert_eq!(all.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
+        let d = read_csv_columns(&p, Cells::Required, &names(&["x", "y"])).unwrap();
+        assert_eq!(d, all);
+        // On the data rows only, it is a ragged row.
+        let p = file(dir.path(), "b.csv", "x,y\n1,2,\n");
+        let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
+        assert!(e.contains("row 2: 3 fields, the header has 2"), "{e}");
+    }
+
+    #[test]
+    fn npy_columns_not_wanted_are_not_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        std::fs::write(&p, npy_f8(2, 2, &[1.0, f64::NAN, 3.0, f64::NAN])).unwrap();
+        let cols = names(&["a", "b"]);
+        let e = read_npy(&p, &cols).unwrap_err().to_string();
+        assert!(e.contains("row 1, column `b`"), "{e}");
+        let d = read_demo_columns(&p, &cols, Cells::Required, &names(&["a"])).unwrap();
+        assert_eq!(d.columns, names(&["a"]));
+        assert_eq!(d.samples, vec![vec![1.0], vec![3.0]]);
+        let e = read_demo_columns(&p, &cols, Cells::Required, &names(&["c"])).unwrap_err();
+        assert!(matches!(e, Error::MissingColumn { .. }), "{e}");
+    }
+
+    /// A C-order `<f8` `.npy` file of `rows` × `cols` values.
+    fn npy_f8(rows: usize, cols: usize, values: &[f64]) -> Vec<u8> {
+        let header =
+            format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+        let mut h = header;
+        while (10 + h.len() + 1) % 64 != 0 {
+            h.push(' ');
+        }
+        h.push('\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend_from_slice(&(h.len() as u16).to_le_bytes());
+        bytes.extend_from_slice(h.as_bytes());
+        for v in values {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        bytes
+    }
+
     #[test]
     fn empty_folder_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
@@ -373,18 +543,7 @@ mod tests {
     #[test]
     fn npy_round_trip_and_errors() {
         let dir = tempfile::tempdir().unwrap();
-        let header = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }";
-        let mut h = header.to_string();
-        while (10 + h.len() + 1) % 64 != 0 {
-            h.push(' ');
-        }
-        h.push('\n');
-        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-        bytes.extend_from_slice(&(h.len() as u16).to_le_bytes());
-        bytes.extend_from_slice(h.as_bytes());
-        for v in [1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0] {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
+        let bytes = npy_f8(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         let p = dir.path().join("a.npy");
         std::fs::write(&p, &bytes).unwrap();
         let cols: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
