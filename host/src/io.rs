@@ -17,6 +17,9 @@ pub enum Cells {
 
 /// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, every named column.
 ///
+/// Extensions match in any case (`demo_001.CSV`); hidden files, whose names start with `.`
+/// (macOS's `._demo_001.csv`, editors' lock files), are not demos and are skipped.
+///
 /// # Errors
 /// [`Error::EmptyFolder`] when there are none; otherwise as [`read_demo`].
 pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
@@ -24,7 +27,7 @@ pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
 }
 
 /// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, keeping only the
-/// columns `wanted` (as [`read_demo_columns`]).
+/// columns `wanted` (as [`read_demo_columns`]). Files are found as by [`read_folder`].
 ///
 /// # Errors
 /// [`Error::EmptyFolder`] when there are none; otherwise as [`read_demo_columns`].
@@ -40,7 +43,12 @@ fn folder(dir: &Path, npy_columns: &[String], wanted: Option<&[String]>) -> Resu
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io(dir))?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("csv" | "npy")))
+        .filter(|p| {
+            let hidden = p
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with('.'));
+            !hidden && (has_extension(p, "csv") || has_extension(p, "npy"))
+        })
         .collect();
     paths.sort();
     if paths.is_empty() {
@@ -54,7 +62,13 @@ fn folder(dir: &Path, npy_columns: &[String], wanted: Option<&[String]>) -> Resu
         .collect()
 }
 
-/// Reads one demo file (`.npy` by extension, CSV otherwise), every named column.
+/// Whether `path` ends in `.ext`, in any case.
+fn has_extension(path: &Path, ext: &str) -> bool {
+    path.extension()
+        .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case(ext))
+}
+
+/// Reads one demo file (`.npy` by extension, in any case; CSV otherwise), every named column.
 ///
 /// # Errors
 /// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice),
@@ -85,7 +99,7 @@ fn demo(
     cells: Cells,
     wanted: Option<&[String]>,
 ) -> Result<Demo> {
-    if path.extension().and_then(|e| e.to_str()) == Some("npy") {
+    if has_extension(path, "npy") {
         npy(path, npy_columns, wanted)
     } else {
         csv(path, cells, wanted)
@@ -529,6 +543,29 @@ mod tests {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
         bytes
+    }
+
+    #[test]
+    fn folder_extensions_match_in_any_case_and_hidden_files_are_skipped() {
+        let dir = tempfile::tempdir().unwrap();
+        file(dir.path(), "a.CSV", "x,y\n1,2\n");
+        let cols = names(&["x", "y"]);
+        std::fs::write(dir.path().join("b.Npy"), npy_f8(1, 2, &[3.0, 4.0])).unwrap();
+        // A macOS resource fork and another hidden file: not demos, and not CSV either.
+        file(dir.path(), "._a.CSV", "\u{0}\u{5}");
+        file(dir.path(), ".c.csv", "not,a\ndemo\n");
+        file(dir.path(), "notes.txt", "x\n");
+        let demos = read_folder(dir.path(), &cols).unwrap();
+        let got: Vec<(&str, &[Vec<f64>])> = demos
+            .iter()
+            .map(|d| (d.name.as_str(), d.samples.as_slice()))
+            .collect();
+        assert_eq!(
+            got,
+            [("a", &[vec![1.0, 2.0]][..]), ("b", &[vec![3.0, 4.0]][..])]
+        );
+        let d = read_demo(&dir.path().join("b.Npy"), &cols, Cells::Required).unwrap();
+        assert_eq!(d.samples, vec![vec![3.0, 4.0]]);
     }
 
     #[test]
