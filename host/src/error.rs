@@ -20,6 +20,17 @@ pub enum Error {
         /// The folder.
         path: PathBuf,
     },
+    /// Two files of a demo folder have one name, differing only in the extension, so they would
+    /// be the same demo twice.
+    #[error("{first} and {second}: two files for demo `{name}` (keep one)")]
+    SameDemo {
+        /// The demo's name, the file name without the extension.
+        name: String,
+        /// The first file, in file-name order.
+        first: PathBuf,
+        /// The other.
+        second: PathBuf,
+    },
     /// A CSV file is malformed.
     #[error("{path}: {message}")]
     Csv {

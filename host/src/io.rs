@@ -21,7 +21,8 @@ pub enum Cells {
 /// (macOS's `._demo_001.csv`, editors' lock files), are not demos and are skipped.
 ///
 /// # Errors
-/// [`Error::EmptyFolder`] when there are none; otherwise as [`read_demo`].
+/// [`Error::EmptyFolder`] when there are none; [`Error::SameDemo`] for two files of one name
+/// (`demo_003.csv` and `demo_003.npy`); otherwise as [`read_demo`].
 pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
     folder(dir, npy_columns, None)
 }
@@ -30,7 +31,7 @@ pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
 /// columns `wanted` (as [`read_demo_columns`]). Files are found as by [`read_folder`].
 ///
 /// # Errors
-/// [`Error::EmptyFolder`] when there are none; otherwise as [`read_demo_columns`].
+/// As [`read_folder`], and as [`read_demo_columns`].
 pub fn read_folder_columns(
     dir: &Path,
     npy_columns: &[String],
@@ -55,6 +56,16 @@ fn folder(dir: &Path, npy_columns: &[String], wanted: Option<&[String]>) -> Resu
         return Err(Error::EmptyFolder {
             path: dir.to_path_buf(),
         });
+    }
+    let mut stems = std::collections::HashMap::new();
+    for p in &paths {
+        if let Some(first) = stems.insert(demo_name(p), p) {
+            return Err(Error::SameDemo {
+                name: demo_name(p),
+                first: first.clone(),
+                second: p.clone(),
+            });
+        }
     }
     paths
         .iter()
@@ -566,6 +577,20 @@ mod tests {
         );
         let d = read_demo(&dir.path().join("b.Npy"), &cols, Cells::Required).unwrap();
         assert_eq!(d.samples, vec![vec![3.0, 4.0]]);
+    }
+
+    #[test]
+    fn two_files_of_one_demo_are_an_error_naming_both() {
+        let dir = tempfile::tempdir().unwrap();
+        file(dir.path(), "demo_003.csv", "x,y\n1,2\n");
+        file(dir.path(), "demo_004.csv", "x,y\n1,2\n");
+        let cols = names(&["x", "y"]);
+        std::fs::write(dir.path().join("demo_003.npy"), npy_f8(1, 2, &[3.0, 4.0])).unwrap();
+        let e = read_folder(dir.path(), &cols).unwrap_err().to_string();
+        assert!(
+            e.contains("demo_003.csv") && e.contains("demo_003.npy") && e.contains("`demo_003`"),
+            "{e}"
+        );
     }
 
     #[test]
