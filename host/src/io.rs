@@ -382,16 +382,31 @@ fn npy(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Dem
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file beside it, flushed, then renamed over
-/// it. A failure at any point leaves the previous file intact.
+/// it. A failure at any point leaves the previous file intact and no temporary file behind.
+///
+/// A symbolic link stays a link: the file it points to is the one replaced (or made). A path
+/// that is not a regular file — `/dev/null`, a FIFO, a terminal, or an open descriptor such as
+/// `/dev/stdout` — has nothing to replace and is written straight through (appended to, so that
+/// a shell's `>>` holds).
 ///
 /// # Errors
 /// [`Error::Io`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
+    let target = match destination(path).map_err(io(path))? {
+        Destination::Through => {
+            let written = std::fs::OpenOptions::new()
+                .append(true)
+                .open(path)
+                .and_then(|mut f| f.write_all(bytes).and_then(|()| f.flush()));
+            return written.map_err(io(path));
+        }
+        Destination::Replace(target) => target,
+    };
+    let dir = target
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = path
+    let name = target
         .file_name()
         .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
@@ -399,12 +414,50 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, &target)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io(path))
+}
+
+/// How [`write_atomic`] reaches a path.
+enum Destination {
+    /// Write to the path as it is: not a regular file.
+    Through,
+    /// Replace this regular file (or make it): the path with its symbolic links followed.
+    Replace(PathBuf),
+}
+
+/// Follows `path`'s symbolic links, one at a time so that a link to a file not there yet still
+/// leads somewhere, to the file a write should replace.
+fn destination(path: &Path) -> std::io::Result<Destination> {
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Ok(Destination::Through);
+    }
+    // As many links as Linux follows (ELOOP beyond).
+    const MAX_LINKS: usize = 40;
+    let mut at = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        let is_link = std::fs::symlink_metadata(&at).is_ok_and(|m| m.file_type().is_symlink());
+        if !is_link {
+            return Ok(Destination::Replace(at));
+        }
+        let dir = at
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        // /proc/self/fd/1 (where /dev/stdout leads) names an open descriptor, not a place for
+        // a new file: replacing the file behind it would undo a shell's `>>`.
+        if std::fs::canonicalize(dir).is_ok_and(|d| d.starts_with("/proc")) {
+            return Ok(Destination::Through);
+        }
+        at = dir.join(std::fs::read_link(&at)?);
+    }
+    Err(std::io::Error::other(format!(
+        "more than {MAX_LINKS} symbolic links"
+    )))
 }
 
 #[cfg(test)]
@@ -620,6 +673,84 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("data bytes"));
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn atomic_write_through_a_symlink_keeps_the_link() {
+        use std::os::unix::fs::symlink;
+        let dir = tempfile::tempdir().unwrap();
+        let (target, link) = (dir.path().join("target.csv"), dir.path().join("link.csv"));
+        std::fs::write(&target, "original").unwrap();
+        symlink("target.csv", &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read_link(&link).unwrap(), Path::new("target.csv"));
+        assert_eq!(std::fs::read(&target).unwrap(), b"new");
+        // A link to a file not there yet makes the file.
+        let (made, dangling) = (dir.path().join("made.csv"), dir.path().join("dangling.csv"));
+        symlink(&made, &dangling).unwrap();
+        write_atomic(&dangling, b"made").unwrap();
+        assert!(std::fs::symlink_metadata(&dangling)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read(&made).unwrap(), b"made");
+        let mut left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["dangling.csv", "link.csv", "made.csv", "target.csv"]);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_write_to_a_fifo_goes_down_the_fifo() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe.csv");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            eprintln!("no mkfifo here: test skipped");
+            return;
+        }
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(fifo).unwrap())
+        };
+        write_atomic(&fifo, b"down the pipe").unwrap();
+        let kind = std::fs::symlink_metadata(&fifo).unwrap().file_type();
+        // Checked before joining: had the FIFO been replaced, the reader would wait forever.
+        assert!(kind.is_fifo(), "the FIFO was replaced by {kind:?}");
+        assert_eq!(reader.join().unwrap(), b"down the pipe");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_write_to_dev_null_is_taken_and_leaves_it_a_device() {
+        use std::os::unix::fs::FileTypeExt;
+        write_atomic(Path::new("/dev/null"), b"gone").unwrap();
+        let kind = std::fs::symlink_metadata("/dev/null").unwrap().file_type();
+        assert!(kind.is_char_device(), "{kind:?}");
+    }
+
+    /// `--out /dev/stdout >> log.csv`: /dev/stdout leads to /proc/self/fd/1, then to the file.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_write_to_an_open_descriptor_appends_to_its_file() {
+        use std::os::fd::AsRawFd;
+        let dir = tempfile::tempdir().unwrap();
+        let log = file(dir.path(), "log.csv", "before\n");
+        let open = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+        let fd = PathBuf::from(format!("/proc/self/fd/{}", open.as_raw_fd()));
+        write_atomic(&fd, b"after\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&log).unwrap(), "before\nafter\n");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[test]
