@@ -334,6 +334,12 @@ fn npy(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Dem
             dims.len()
         )));
     };
+    if cols == 0 {
+        // Any number of empty rows fits in no data bytes; they would still be allocated.
+        return Err(npy_err(&format!(
+            "shape ({rows}, 0): the array has no columns"
+        )));
+    }
     if cols != columns.len() {
         return Err(npy_err(&format!(
             "{cols} columns, but the config's npy_columns names {}",
@@ -673,6 +679,16 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("data bytes"));
+    }
+
+    #[test]
+    fn npy_without_columns_is_an_error_not_an_allocation() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        std::fs::write(&p, npy_f8(1 << 60, 0, &[])).unwrap();
+        let e = std::panic::catch_unwind(|| read_npy(&p, &[]).map(|d| d.len()));
+        let e = e.expect("read_npy panicked").unwrap_err().to_string();
+        assert!(e.contains("a.npy") && e.contains("no columns"), "{e}");
     }
 
     #[cfg(unix)]
