@@ -15,15 +15,41 @@ pub enum Cells {
     MayBeEmpty,
 }
 
-/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name.
+/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, every named column.
+///
+/// Extensions match in any case (`demo_001.CSV`); hidden files, whose names start with `.`
+/// (macOS's `._demo_001.csv`, editors' lock files), are not demos and are skipped.
 ///
 /// # Errors
-/// [`Error::EmptyFolder`] when there are none; otherwise as [`read_demo`].
+/// [`Error::EmptyFolder`] when there are none; [`Error::SameDemo`] for two files of one name
+/// (`demo_003.csv` and `demo_003.npy`); otherwise as [`read_demo`].
 pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
+    folder(dir, npy_columns, None)
+}
+
+/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, keeping only the
+/// columns `wanted` (as [`read_demo_columns`]). Files are found as by [`read_folder`].
+///
+/// # Errors
+/// As [`read_folder`], and as [`read_demo_columns`].
+pub fn read_folder_columns(
+    dir: &Path,
+    npy_columns: &[String],
+    wanted: &[String],
+) -> Result<Vec<Demo>> {
+    folder(dir, npy_columns, Some(wanted))
+}
+
+fn folder(dir: &Path, npy_columns: &[String], wanted: Option<&[String]>) -> Result<Vec<Demo>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io(dir))?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("csv" | "npy")))
+        .filter(|p| {
+            let hidden = p
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with('.'));
+            !hidden && (has_extension(p, "csv") || has_extension(p, "npy"))
+        })
         .collect();
     paths.sort();
     if paths.is_empty() {
@@ -31,22 +57,63 @@ pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
             path: dir.to_path_buf(),
         });
     }
+    let mut stems = std::collections::HashMap::new();
+    for p in &paths {
+        if let Some(first) = stems.insert(demo_name(p), p) {
+            return Err(Error::SameDemo {
+                name: demo_name(p),
+                first: first.clone(),
+                second: p.clone(),
+            });
+        }
+    }
     paths
         .iter()
-        .map(|p| read_demo(p, npy_columns, Cells::Required))
+        .map(|p| demo(p, npy_columns, Cells::Required, wanted))
         .collect()
 }
 
-/// Reads one demo file (`.npy` by extension, CSV otherwise).
+/// Whether `path` ends in `.ext`, in any case.
+fn has_extension(path: &Path, ext: &str) -> bool {
+    path.extension()
+        .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case(ext))
+}
+
+/// Reads one demo file (`.npy` by extension, in any case; CSV otherwise), every named column.
 ///
 /// # Errors
-/// [`Error::Io`], [`Error::Csv`] (ragged rows, no header), [`Error::Value`] (a cell that is
-/// not a finite number, naming row and column) or [`Error::Npy`].
+/// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice),
+/// [`Error::Value`] (a cell that is not a finite number, naming row and column) or
+/// [`Error::Npy`].
 pub fn read_demo(path: &Path, npy_columns: &[String], cells: Cells) -> Result<Demo> {
-    if path.extension().and_then(|e| e.to_str()) == Some("npy") {
-        read_npy(path, npy_columns)
+    demo(path, npy_columns, cells, None)
+}
+
+/// Reads one demo file (`.npy` by extension, CSV otherwise), keeping only the columns `wanted`,
+/// in the file's order. The cells of other columns are not read (a log's timestamps or notes
+/// may be text), but every row must still have as many cells as the header.
+///
+/// # Errors
+/// As [`read_demo`]; [`Error::MissingColumn`] naming the file when it lacks a wanted column.
+pub fn read_demo_columns(
+    path: &Path,
+    npy_columns: &[String],
+    cells: Cells,
+    wanted: &[String],
+) -> Result<Demo> {
+    demo(path, npy_columns, cells, Some(wanted))
+}
+
+fn demo(
+    path: &Path,
+    npy_columns: &[String],
+    cells: Cells,
+    wanted: Option<&[String]>,
+) -> Result<Demo> {
+    if has_extension(path, "npy") {
+        npy(path, npy_columns, wanted)
     } else {
-        read_csv(path, cells)
+        csv(path, cells, wanted)
     }
 }
 
@@ -57,16 +124,57 @@ fn demo_name(path: &Path) -> String {
     )
 }
 
-/// Reads a CSV demo: a header row of column names, then one row of numbers per sample.
+/// The indices of the columns to read: those `wanted`, or every named one.
+///
+/// # Errors
+/// [`Error::MissingColumn`] for a wanted column not among `columns`.
+fn kept(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Vec<usize>> {
+    let Some(wanted) = wanted else {
+        return Ok((0..columns.len())
+            .filter(|&i| !columns[i].is_empty())
+            .collect());
+    };
+    if let Some(absent) = wanted.iter().find(|w| !columns.contains(w)) {
+        return Err(Error::MissingColumn {
+            path: path.to_path_buf(),
+            column: absent.clone(),
+            available: columns
+                .iter()
+                .filter(|c| !c.is_empty())
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
+    }
+    Ok((0..columns.len())
+        .filter(|&i| wanted.contains(&columns[i]))
+        .collect())
+}
+
+/// Reads a CSV demo: a header row of column names, then one row of numbers per sample. Blank
+/// lines are skipped; the rows errors name are file lines (the header is line 1). A column
+/// without a name (as a trailing comma on every line makes) is not read.
 ///
 /// # Errors
 /// As [`read_demo`].
 pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
-    let file = std::fs::File::open(path).map_err(io(path))?;
+    csv(path, cells, None)
+}
+
+/// Reads the columns `wanted` of a CSV demo, as [`read_demo_columns`].
+///
+/// # Errors
+/// As [`read_demo_columns`].
+pub fn read_csv_columns(path: &Path, cells: Cells, wanted: &[String]) -> Result<Demo> {
+    csv(path, cells, Some(wanted))
+}
+
+fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
-        .from_reader(file);
+        .from_reader(bytes.as_slice());
     let csv_err = |message: String| Error::Csv {
         path: path.to_path_buf(),
         message,
@@ -80,10 +188,30 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
     if columns.is_empty() || columns.iter().all(String::is_empty) {
         return Err(csv_err("no header row".into()));
     }
+    // A second column of one name would go unread (a lookup finds the first): say so instead.
+    for (j, name) in columns.iter().enumerate().filter(|(_, c)| !c.is_empty()) {
+        if let Some(i) = columns[..j].iter().position(|c| c == name) {
+            return Err(csv_err(format!(
+                "header: column `{name}` is named twice (columns {} and {})",
+                i + 1,
+                j + 1
+            )));
+        }
+    }
+    let keep = kept(path, &columns, wanted)?;
     let mut samples = Vec::new();
-    for (k, record) in reader.records().enumerate() {
-        let line = k + 2;
-        let record = record.map_err(|e| csv_err(format!("row {line}: {e}")))?;
+    let mut record = csv::StringRecord::new();
+    loop {
+        let before = reader.position().clone();
+        match reader.read_record(&mut record) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                let line = start_line(&bytes, e.position().unwrap_or(&before));
+                return Err(csv_err(format!("row {line}: {e}")));
+            }
+        }
+        let line = start_line(&bytes, record.position().unwrap_or(&before));
         if record.len() != columns.len() {
             return Err(csv_err(format!(
                 "row {line}: {} fields, the header has {} columns",
@@ -91,18 +219,34 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
                 columns.len()
             )));
         }
-        let row = record
+        let row = keep
             .iter()
-            .zip(&columns)
-            .map(|(cell, column)| parse_cell(cell, cells, path, line, column))
+            .map(|&c| parse_cell(&record[c], cells, path, line, &columns[c]))
             .collect::<Result<Vec<f64>>>()?;
         samples.push(row);
     }
     Ok(Demo {
         name: demo_name(path),
-        columns,
+        columns: keep.iter().map(|&c| columns[c].clone()).collect(),
         samples,
     })
+}
+
+/// The file line (1-based, the header is line 1) on which the record read from `at` starts.
+///
+/// A row number is the line an editor shows: the csv reader skips blank lines but puts a
+/// record's position before them, so they are counted here; a record spanning lines (a quoted
+/// line break) is named by its first.
+fn start_line(bytes: &[u8], at: &csv::Position) -> usize {
+    let from = usize::try_from(at.byte()).map_or(bytes.len(), |b| b.min(bytes.len()));
+    let blank = bytes[from..]
+        .iter()
+        .take_while(|&&b| b == b'\n' || b == b'\r')
+        .filter(|&&b| b == b'\n')
+        .count();
+    usize::try_from(at.line())
+        .unwrap_or(usize::MAX)
+        .saturating_add(blank)
 }
 
 fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -> Result<f64> {
@@ -135,6 +279,10 @@ fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -
 /// [`Error::Npy`] for a bad magic, header, dtype, shape or column count; [`Error::Value`] for a
 /// non-finite value (row = sample index + 1).
 pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
+    npy(path, columns, None)
+}
+
+fn npy(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Demo> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     let npy_err = |message: &str| Error::Npy {
         path: path.to_path_buf(),
@@ -186,6 +334,12 @@ pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
             dims.len()
         )));
     };
+    if cols == 0 {
+        // Any number of empty rows fits in no data bytes; they would still be allocated.
+        return Err(npy_err(&format!(
+            "shape ({rows}, 0): the array has no columns"
+        )));
+    }
     if cols != columns.len() {
         return Err(npy_err(&format!(
             "{cols} columns, but the config's npy_columns names {}",
@@ -211,9 +365,10 @@ pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
             f64::from(f32::from_le_bytes(b.try_into().unwrap_or([0; 4])))
         }
     };
-    let mut samples = vec![vec![0.0; cols]; rows];
+    let keep = kept(path, columns, wanted)?;
+    let mut samples = vec![vec![0.0; keep.len()]; rows];
     for (r, row) in samples.iter_mut().enumerate() {
-        for (c, v) in row.iter_mut().enumerate() {
+        for (&c, v) in keep.iter().zip(row.iter_mut()) {
             *v = value(if fortran { c * rows + r } else { r * cols + c });
             if !v.is_finite() {
                 return Err(Error::Value {
@@ -227,22 +382,37 @@ pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
     }
     Ok(Demo {
         name: demo_name(path),
-        columns: columns.to_vec(),
+        columns: keep.iter().map(|&c| columns[c].clone()).collect(),
         samples,
     })
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file beside it, flushed, then renamed over
-/// it. A failure at any point leaves the previous file intact.
+/// it. A failure at any point leaves the previous file intact and no temporary file behind.
+///
+/// A symbolic link stays a link: the file it points to is the one replaced (or made). A path
+/// that is not a regular file — `/dev/null`, a FIFO, a terminal, or an open descriptor such as
+/// `/dev/stdout` — has nothing to replace and is written straight through (appended to, so that
+/// a shell's `>>` holds).
 ///
 /// # Errors
 /// [`Error::Io`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
+    let target = match destination(path).map_err(io(path))? {
+        Destination::Through => {
+            let written = std::fs::OpenOptions::new()
+                .append(true)
+                .open(path)
+                .and_then(|mut f| f.write_all(bytes).and_then(|()| f.flush()));
+            return written.map_err(io(path));
+        }
+        Destination::Replace(target) => target,
+    };
+    let dir = target
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = path
+    let name = target
         .file_name()
         .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
@@ -250,12 +420,50 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, &target)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io(path))
+}
+
+/// How [`write_atomic`] reaches a path.
+enum Destination {
+    /// Write to the path as it is: not a regular file.
+    Through,
+    /// Replace this regular file (or make it): the path with its symbolic links followed.
+    Replace(PathBuf),
+}
+
+/// Follows `path`'s symbolic links, one at a time so that a link to a file not there yet still
+/// leads somewhere, to the file a write should replace.
+fn destination(path: &Path) -> std::io::Result<Destination> {
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Ok(Destination::Through);
+    }
+    // As many links as Linux follows (ELOOP beyond).
+    const MAX_LINKS: usize = 40;
+    let mut at = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        let is_link = std::fs::symlink_metadata(&at).is_ok_and(|m| m.file_type().is_symlink());
+        if !is_link {
+            return Ok(Destination::Replace(at));
+        }
+        let dir = at
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        // /proc/self/fd/1 (where /dev/stdout leads) names an open descriptor, not a place for
+        // a new file: replacing the file behind it would undo a shell's `>>`.
+        if std::fs::canonicalize(dir).is_ok_and(|d| d.starts_with("/proc")) {
+            return Ok(Destination::Through);
+        }
+        at = dir.join(std::fs::read_link(&at)?);
+    }
+    Err(std::io::Error::other(format!(
+        "more than {MAX_LINKS} symbolic links"
+    )))
 }
 
 #[cfg(test)]
@@ -292,6 +500,159 @@ mod tests {
     }
 
     #[test]
+    fn csv_rows_are_file_lines_blank_lines_included() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = |name: &str, text: &str| {
+            let p = file(dir.path(), name, text);
+            read_csv(&p, Cells::Required).unwrap_err().to_string()
+        };
+        let e = err("a.csv", "x,y\n1,2\n\n\n3,abc\n");
+        assert!(e.contains("row 5,") && e.contains("abc"), "{e}");
+        let e = err("b.csv", "x,y\n\n1,2\n3\n");
+        assert!(e.contains("row 4:") && e.contains("1 fields"), "{e}");
+        let e = err("c.csv", "x,y\r\n1,2\r\n\r\n3,abc\r\n");
+        assert!(e.contains("row 4,"), "{e}");
+        // A quoted cell spanning two lines: the row is the line its record starts on.
+        let e = err("d.csv", "x,y\n\"1\n\",2\n3,abc\n");
+        assert!(e.contains("row 4,"), "{e}");
+        let e = err("e.csv", "\nx,y\n1,abc\n");
+        assert!(e.contains("row 3,"), "{e}");
+    }
+
+    #[test]
+    fn a_column_named_twice_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "a.csv", "x,y, x\n1,2,999\n");
+        for cells in [Cells::Required, Cells::MayBeEmpty] {
+            let e = read_csv(&p, cells).unwrap_err().to_string();
+            assert!(
+                e.contains("a.csv") && e.contains("`x`") && e.contains("columns 1 and 3"),
+                "{e}"
+            );
+        }
+    }
+
+    fn names(names: &[&str]) -> Vec<String> {
+        names.iter().map(|&n| n.to_string()).collect()
+    }
+
+    #[test]
+    fn columns_not_wanted_are_not_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let xy = names(&["y", "x"]);
+        let p = file(dir.path(), "a.csv", "t,x,notes,y\n12:00,1,ok,2\n,3,,4\n");
+        for cells in [Cells::Required, Cells::MayBeEmpty] {
+            let d = read_csv_columns(&p, cells, &xy).unwrap();
+            assert_eq!(d.columns, names(&["x", "y"]));
+            assert_eq!(d.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
+        }
+        // The wanted cells are still checked, and the rows still counted.
+        let p = file(dir.path(), "b.csv", "x,notes,y\n1,ok,2\n3,ok,abc\n");
+        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        assert!(e.to_string().contains("row 3, column `y`"), "{e}");
+        let p = file(dir.path(), "c.csv", "x,notes,y\n1,ok,2\n3,4\n");
+        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        assert!(e.to_string().contains("row 3: 2 fields"), "{e}");
+        // A wanted column the file lacks is named with the file.
+        let p = file(dir.path(), "d.csv", "x,notes\n1,ok\n");
+        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        assert!(
+            matches!(&e, Error::MissingColumn { path, column, .. } if path == &p && column == "y"),
+            "{e}"
+        );
+        // As a folder: b.csv's `abc` is in a column not wanted; c.csv is still ragged.
+        let e = read_folder_columns(dir.path(), &[], &names(&["x"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("c.csv: row 3: 2 fields"), "{e}");
+    }
+
+    #[test]
+    fn a_trailing_comma_on_every_line_is_an_unnamed_column_not_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "a.csv", "x,y,\n1,2,\n3,4,\n");
+        let all = read_csv(&p, Cells::Required).unwrap();
+        assert_eq!(all.columns, names(&["x", "y"]));
+        assert_eq!(all.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
+        let d = read_csv_columns(&p, Cells::Required, &names(&["x", "y"])).unwrap();
+        assert_eq!(d, all);
+        // On the data rows only, it is a ragged row.
+        let p = file(dir.path(), "b.csv", "x,y\n1,2,\n");
+        let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
+        assert!(e.contains("row 2: 3 fields, the header has 2"), "{e}");
+    }
+
+    #[test]
+    fn npy_columns_not_wanted_are_not_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        std::fs::write(&p, npy_f8(2, 2, &[1.0, f64::NAN, 3.0, f64::NAN])).unwrap();
+        let cols = names(&["a", "b"]);
+        let e = read_npy(&p, &cols).unwrap_err().to_string();
+        assert!(e.contains("row 1, column `b`"), "{e}");
+        let d = read_demo_columns(&p, &cols, Cells::Required, &names(&["a"])).unwrap();
+        assert_eq!(d.columns, names(&["a"]));
+        assert_eq!(d.samples, vec![vec![1.0], vec![3.0]]);
+        let e = read_demo_columns(&p, &cols, Cells::Required, &names(&["c"])).unwrap_err();
+        assert!(matches!(e, Error::MissingColumn { .. }), "{e}");
+    }
+
+    /// A C-order `<f8` `.npy` file of `rows` × `cols` values.
+    fn npy_f8(rows: usize, cols: usize, values: &[f64]) -> Vec<u8> {
+        let header =
+            format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+        let mut h = header;
+        while (10 + h.len() + 1) % 64 != 0 {
+            h.push(' ');
+        }
+        h.push('\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend_from_slice(&(h.len() as u16).to_le_bytes());
+        bytes.extend_from_slice(h.as_bytes());
+        for v in values {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        bytes
+    }
+
+    #[test]
+    fn folder_extensions_match_in_any_case_and_hidden_files_are_skipped() {
+        let dir = tempfile::tempdir().unwrap();
+        file(dir.path(), "a.CSV", "x,y\n1,2\n");
+        let cols = names(&["x", "y"]);
+        std::fs::write(dir.path().join("b.Npy"), npy_f8(1, 2, &[3.0, 4.0])).unwrap();
+        // A macOS resource fork and another hidden file: not demos, and not CSV either.
+        file(dir.path(), "._a.CSV", "\u{0}\u{5}");
+        file(dir.path(), ".c.csv", "not,a\ndemo\n");
+        file(dir.path(), "notes.txt", "x\n");
+        let demos = read_folder(dir.path(), &cols).unwrap();
+        let got: Vec<(&str, &[Vec<f64>])> = demos
+            .iter()
+            .map(|d| (d.name.as_str(), d.samples.as_slice()))
+            .collect();
+        assert_eq!(
+            got,
+            [("a", &[vec![1.0, 2.0]][..]), ("b", &[vec![3.0, 4.0]][..])]
+        );
+        let d = read_demo(&dir.path().join("b.Npy"), &cols, Cells::Required).unwrap();
+        assert_eq!(d.samples, vec![vec![3.0, 4.0]]);
+    }
+
+    #[test]
+    fn two_files_of_one_demo_are_an_error_naming_both() {
+        let dir = tempfile::tempdir().unwrap();
+        file(dir.path(), "demo_003.csv", "x,y\n1,2\n");
+        file(dir.path(), "demo_004.csv", "x,y\n1,2\n");
+        let cols = names(&["x", "y"]);
+        std::fs::write(dir.path().join("demo_003.npy"), npy_f8(1, 2, &[3.0, 4.0])).unwrap();
+        let e = read_folder(dir.path(), &cols).unwrap_err().to_string();
+        assert!(
+            e.contains("demo_003.csv") && e.contains("demo_003.npy") && e.contains("`demo_003`"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn empty_folder_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
         assert!(matches!(
@@ -303,18 +664,7 @@ mod tests {
     #[test]
     fn npy_round_trip_and_errors() {
         let dir = tempfile::tempdir().unwrap();
-        let header = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }";
-        let mut h = header.to_string();
-        while (10 + h.len() + 1) % 64 != 0 {
-            h.push(' ');
-        }
-        h.push('\n');
-        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-        bytes.extend_from_slice(&(h.len() as u16).to_le_bytes());
-        bytes.extend_from_slice(h.as_bytes());
-        for v in [1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0] {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
+        let bytes = npy_f8(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         let p = dir.path().join("a.npy");
         std::fs::write(&p, &bytes).unwrap();
         let cols: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
@@ -329,6 +679,94 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("data bytes"));
+    }
+
+    #[test]
+    fn npy_without_columns_is_an_error_not_an_allocation() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        std::fs::write(&p, npy_f8(1 << 60, 0, &[])).unwrap();
+        let e = std::panic::catch_unwind(|| read_npy(&p, &[]).map(|d| d.len()));
+        let e = e.expect("read_npy panicked").unwrap_err().to_string();
+        assert!(e.contains("a.npy") && e.contains("no columns"), "{e}");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn atomic_write_through_a_symlink_keeps_the_link() {
+        use std::os::unix::fs::symlink;
+        let dir = tempfile::tempdir().unwrap();
+        let (target, link) = (dir.path().join("target.csv"), dir.path().join("link.csv"));
+        std::fs::write(&target, "original").unwrap();
+        symlink("target.csv", &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read_link(&link).unwrap(), Path::new("target.csv"));
+        assert_eq!(std::fs::read(&target).unwrap(), b"new");
+        // A link to a file not there yet makes the file.
+        let (made, dangling) = (dir.path().join("made.csv"), dir.path().join("dangling.csv"));
+        symlink(&made, &dangling).unwrap();
+        write_atomic(&dangling, b"made").unwrap();
+        assert!(std::fs::symlink_metadata(&dangling)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read(&made).unwrap(), b"made");
+        let mut left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["dangling.csv", "link.csv", "made.csv", "target.csv"]);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_write_to_a_fifo_goes_down_the_fifo() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe.csv");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            eprintln!("no mkfifo here: test skipped");
+            return;
+        }
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(fifo).unwrap())
+        };
+        write_atomic(&fifo, b"down the pipe").unwrap();
+        let kind = std::fs::symlink_metadata(&fifo).unwrap().file_type();
+        // Checked before joining: had the FIFO been replaced, the reader would wait forever.
+        assert!(kind.is_fifo(), "the FIFO was replaced by {kind:?}");
+        assert_eq!(reader.join().unwrap(), b"down the pipe");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_write_to_dev_null_is_taken_and_leaves_it_a_device() {
+        use std::os::unix::fs::FileTypeExt;
+        write_atomic(Path::new("/dev/null"), b"gone").unwrap();
+        let kind = std::fs::symlink_metadata("/dev/null").unwrap().file_type();
+        assert!(kind.is_char_device(), "{kind:?}");
+    }
+
+    /// `--out /dev/stdout >> log.csv`: /dev/stdout leads to /proc/self/fd/1, then to the file.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_write_to_an_open_descriptor_appends_to_its_file() {
+        use std::os::fd::AsRawFd;
+        let dir = tempfile::tempdir().unwrap();
+        let log = file(dir.path(), "log.csv", "before\n");
+        let open = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+        let fd = PathBuf::from(format!("/proc/self/fd/{}", open.as_raw_fd()));
+        write_atomic(&fd, b"after\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&log).unwrap(), "before\nafter\n");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[test]
