@@ -255,6 +255,14 @@ impl Config {
                 self.spaces.len()
             ));
         }
+        if let Some(name) = &self.dataset {
+            if !crate::datasets::NAMES.contains(&name.as_str()) {
+                return Err(format!(
+                    "dataset = \"{name}\": no such built-in dataset (there are: {})",
+                    crate::datasets::NAMES.join(", ")
+                ));
+            }
+        }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
             return Err(format!("rate_hz = {}: must be positive", self.rate_hz));
         }
@@ -488,5 +496,16 @@ mod tests {
                 "{to}: {err}"
             );
         }
+    }
+
+    #[test]
+    fn an_unknown_dataset_is_refused_with_the_known_ones() {
+        let err = with("dataset = \"ur5\"", "dataset = \"ur6\"")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "test.toml: dataset = \"ur6\": no such built-in dataset (there are: handwriting, ur5, iiwa)"
+        );
     }
 }
