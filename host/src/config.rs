@@ -294,14 +294,7 @@ impl Config {
             if s.basis == 0 || s.basis > MAX_BASIS {
                 return Err(format!("{at}: basis = {}: need 1 ..= {MAX_BASIS}", s.basis));
             }
-            if !(s.width.is_finite() && s.width > 0.0) {
-                return Err(format!("{at}: width = {}: must be positive", s.width));
-            }
-            if let Some([a, b]) = s.centres {
-                if !(a.is_finite() && b.is_finite()) {
-                    return Err(format!("{at}: centres must be finite"));
-                }
-            }
+            check_basis(s).map_err(|m| format!("{at}: {m}"))?;
         }
         let roles: Vec<Role> = self
             .spaces
@@ -432,6 +425,95 @@ impl Config {
     }
 }
 
+/// Widest basis variance: beyond it the Gaussians differ by under 0.5 % over the phase range,
+/// one flat function however many there are.
+const MAX_WIDTH: f64 = 100.0;
+/// Centres may sit this far outside the phase range [0, 1].
+const CENTRE_RANGE: [f64; 2] = [-1.0, 2.0];
+/// An unnormalised basis must reach this fraction of its peak at every phase: below it the
+/// fit has nothing to fit with there (width 1e-30 left the data's whole size as residual).
+const COVERAGE: f64 = 0.01;
+/// A normalised basis needs only that its sum stays a normal f32 at every phase (it is the
+/// divisor): e^−80 ≈ 1.8e-35 (the smallest normal f32 is 1.2e-38).
+const NORMALISED_EXPONENT: f64 = 80.0;
+
+/// Checks a space's basis: a finite width, centres in order and near the phase range, and a
+/// width wide enough that some function reaches every phase in [0, 1].
+fn check_basis(s: &SpaceConfig) -> std::result::Result<(), String> {
+    let width = s.width;
+    if !width.is_finite() {
+        return Err(format!("width = {width:?}: must be finite"));
+    }
+    if width <= 0.0 {
+        return Err(format!("width = {width:?}: must be positive"));
+    }
+    if width > MAX_WIDTH {
+        return Err(format!(
+            "width = {width:?}: at most {MAX_WIDTH} (wider Gaussians are one flat function over \
+             the phase range [0, 1])"
+        ));
+    }
+    let [start, end] = s.centres.unwrap_or([0.0, 1.0]);
+    let [lo, hi] = CENTRE_RANGE;
+    if ![start, end].iter().all(|c| (lo..=hi).contains(c)) {
+        return Err(format!(
+            "centres = [{start:?}, {end:?}]: each must lie in [{lo}, {hi}] (the phase runs over \
+             [0, 1])"
+        ));
+    }
+    if s.basis > 1 && start >= end {
+        return Err(format!(
+            "centres = [{start:?}, {end:?}]: the first must be below the last"
+        ));
+    }
+    // The phase in [0, 1] farthest from every centre: an end of the range or a midpoint
+    // between neighbouring centres.
+    let centre = |b: usize| start + (end - start) * b as f64 / (s.basis.max(2) - 1) as f64;
+    let centres: Vec<f64> = (0..s.basis).map(centre).collect();
+    let gap = |phase: f64| {
+        centres
+            .iter()
+            .map(|c| (phase - c).abs())
+            .fold(f64::INFINITY, f64::min)
+    };
+    let midpoints = centres.windows(2).map(|w| 0.5 * (w[0] + w[1]));
+    let (phase, distance) = std::iter::once(0.0)
+        .chain(midpoints.filter(|p| (0.0..=1.0).contains(p)))
+        .chain(std::iter::once(1.0))
+        .map(|p| (p, gap(p)))
+        // The first of equal gaps (up to rounding), so the message names the lowest such phase.
+        .fold(
+            (0.0, 0.0),
+            |best, x| if x.1 > best.1 + 1e-12 { x } else { best },
+        );
+    let (exponent, floor) = if s.normalized {
+        (
+            NORMALISED_EXPONENT,
+            format!(
+                "{:.1e} of its peak: in f32 their sum, the normalised basis' divisor, is 0 there",
+                (-NORMALISED_EXPONENT).exp()
+            ),
+        )
+    } else {
+        (
+            -COVERAGE.ln(),
+            format!("{} % of its peak", COVERAGE * 100.0),
+        )
+    };
+    // exp(−d²/(2h)) ≥ e^−exponent  ⇔  h ≥ d²/(2·exponent).
+    let needed = distance * distance / (2.0 * exponent);
+    if width < needed {
+        return Err(format!(
+            "width = {width:?} is too narrow for {} basis function{} with centres on [{start}, \
+             {end}]: at phase {phase:.3} every function is below {floor} (need width ≥ \
+             {needed:.2e})",
+            s.basis,
+            if s.basis == 1 { "" } else { "s" }
+        ));
+    }
+    Ok(())
+}
+
 fn parse_role(s: &str) -> std::result::Result<Role, String> {
     match s {
         "observed" => Ok(Role::Observed),
@@ -496,6 +578,52 @@ mod tests {
                 "{to}: {err}"
             );
         }
+    }
+
+    #[test]
+    fn widths_and_centres_that_give_no_usable_basis_name_space_and_key() {
+        let at = "test.toml: space 1 (`object`): ";
+        let cases = [
+            ("width = inf", "width = inf: must be finite"),
+            ("width = nan", "width = NaN: must be finite"),
+            (
+                "width = 1e300",
+                "width = 1e300: at most 100 (wider Gaussians are one flat function over the \
+                 phase range [0, 1])",
+            ),
+            (
+                "width = 1e-300",
+                "width = 1e-300 is too narrow for 13 basis functions with centres on [0, 1]: \
+                 at phase 0.042 every function is below 1 % of its peak (need width ≥ 1.88e-4)",
+            ),
+            (
+                "width = 1e-30\nnormalized = true",
+                "width = 1e-30 is too narrow for 13 basis functions with centres on [0, 1]: \
+                 at phase 0.042 every function is below 1.8e-35 of its peak: in f32 their sum, the \
+                 normalised basis' divisor, is 0 there (need width ≥ 1.09e-5)",
+            ),
+            (
+                "width = 0.01\ncentres = [0.5, 0.5]",
+                "centres = [0.5, 0.5]: the first must be below the last",
+            ),
+            (
+                "width = 0.01\ncentres = [1.0, 0.0]",
+                "centres = [1.0, 0.0]: the first must be below the last",
+            ),
+            (
+                "width = 0.01\ncentres = [0.0, 1e300]",
+                "centres = [0.0, 1e300]: each must lie in [-1, 2] (the phase runs over [0, 1])",
+            ),
+        ];
+        for (to, message) in cases {
+            let err = with("width = 0.01", to).unwrap_err().to_string();
+            assert_eq!(err, format!("{at}{message}"), "{to}");
+        }
+        // Narrow but covering: the normalised basis is a staircase, still a basis.
+        with("width = 0.01", "width = 1e-4\nnormalized = true").unwrap();
+        with("width = 0.01", "width = 2e-4").unwrap();
+        with("width = 0.01", "width = 100").unwrap();
+        with("width = 0.01", "width = 0.1\ncentres = [0.0, 1.01]").unwrap();
     }
 
     #[test]
