@@ -94,6 +94,15 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A demo's values, or the weights or LMO terms fitted to them, lie beyond what the model's
+    /// scalar holds (`Real::LIMIT`): the model could not be loaded.
+    #[error("{name}: {message}")]
+    Range {
+        /// Demo name.
+        name: String,
+        /// Which column and sample, the value and the limit.
+        message: String,
+    },
     /// Training failed numerically.
     #[error("training: {0}")]
     Training(String),

@@ -1,9 +1,10 @@
 //! Training: a pure function from demonstrations and a config to a [`Model`].
 
-use crate::{Config, Demo, Error, Model, Result};
+use crate::{Config, Demo, Error, Model, ModelFile, Result};
 use nalgebra::{DMatrix, DVector};
 use rand_core::SeedableRng;
-use tandem_core::{standard_normal, Basis, Layout, Noise, Params, Pcg32, Role, Space};
+use std::path::Path;
+use tandem_core::{standard_normal, Basis, Layout, Noise, Params, Pcg32, Real, Role, Space};
 
 /// A demo's columns pulled out per space: `values[g][d][k]` is dof d of space g at sample k.
 pub(crate) struct Columns {
@@ -136,11 +137,112 @@ fn fit_lmo(task: &[Vec<f64>], joint: &[Vec<f64>], order: usize, lambda: f64) -> 
     Ok(terms)
 }
 
+/// The magnitudes a model file in the config's scalar holds: what core's decoder and
+/// `Filter::new` accept ([`Real::LIMIT`], ±1e6 for f32), checked before encoding so that the
+/// error can name the demo and the column instead of the file failing to load.
+struct Range {
+    scalar: &'static str,
+}
+
+impl Range {
+    fn of(config: &Config) -> Self {
+        let scalar = if config.scalar == "f64" { "f64" } else { "f32" };
+        Self { scalar }
+    }
+
+    /// Whether `v`, rounded to the scalar, is a value the loader takes.
+    fn holds(&self, v: f64) -> bool {
+        if self.scalar == "f64" {
+            f64::within_limit(v)
+        } else {
+            f32::within_limit(f32::from_f64(v))
+        }
+    }
+
+    fn describe(&self) -> String {
+        let limit = if self.scalar == "f64" {
+            f64::LIMIT
+        } else {
+            f32::LIMIT.to_f64()
+        };
+        format!("the {} model's range ±{}", self.scalar, sci(limit))
+    }
+}
+
+/// `v` to four significant digits in exponent form, without trailing zeros: 1e8, 5.632e6.
+fn sci(v: f64) -> String {
+    let text = format!("{v:.3e}");
+    match text.split_once('e') {
+        Some((mantissa, exponent)) if mantissa.contains('.') => {
+            let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+            format!("{mantissa}e{exponent}")
+        }
+        _ => text,
+    }
+}
+
+/// Where sample `k` (from 0) of a demo is: `.npy` rows count from 1, CSV lines from the header.
+fn sample_at(k: usize) -> String {
+    format!("sample {} (line {} of a CSV file)", k + 1, k + 2)
+}
+
+/// The largest |v| and its index (the first of equal ones); (0, 0) for none.
+fn largest_abs(values: impl IntoIterator<Item = f64>) -> (f64, usize) {
+    values
+        .into_iter()
+        .enumerate()
+        .fold(
+            (0.0, 0),
+            |best, (k, v)| {
+                if v.abs() > best.0 {
+                    (v.abs(), k)
+                } else {
+                    best
+                }
+            },
+        )
+}
+
+/// A demo value the model cannot hold: its weights could not either.
+fn check_values(demo: &Demo, config: &Config, cols: &Columns, range: &Range) -> Result<()> {
+    for (space, values) in config.spaces.iter().zip(&cols.values) {
+        for (column, v) in space.columns.iter().zip(values) {
+            if let Some(k) = v.iter().position(|&x| !range.holds(x)) {
+                return Err(Error::Range {
+                    name: demo.name.clone(),
+                    message: format!(
+                        "column `{column}`, {}: {} is beyond {}; check the units, or for a glitch",
+                        sample_at(k),
+                        sci(v[k]),
+                        range.describe()
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Encodes `model` and decodes the bytes with the loader `inspect` and `infer` use, so that a
+/// model training hands back always loads (the checks above name the cause when they can).
+fn check_loadable(model: &Model) -> Result<()> {
+    let bytes = model.file_bytes()?;
+    match ModelFile::from_bytes(bytes, Path::new(&model.config.name)) {
+        Ok(_) => Ok(()),
+        Err(Error::Model { source, .. }) => Err(Error::Training(format!(
+            "the trained model would not load: {source}"
+        ))),
+        Err(other) => Err(other),
+    }
+}
+
 /// Trains a model (Algorithm 1, step 1 and the fits of §3 of DESIGN.md).
 ///
 /// # Errors
 /// [`Error::Usage`] for no demos; [`Error::MissingColumn`]; [`Error::TooShort`] for a demo with
-/// fewer samples than the largest basis; [`Error::Training`] when a fit is singular.
+/// fewer samples than the largest basis; [`Error::Range`] for a demo value, or a weight or LMO
+/// term fitted to a demo, beyond what the model's scalar holds; [`Error::Training`] when a fit
+/// is singular or the model would not load for another reason.
 pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     if demos.is_empty() {
         return Err(Error::Usage("no training demos".into()));
@@ -156,6 +258,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
         .max_by_key(|(b, _)| *b)
         .unwrap_or((1, String::new()));
     let n = layout.state_len();
+    let range = Range::of(config);
     let mut states = Vec::with_capacity(demos.len());
     let mut residuals = vec![Vec::new(); config.spaces.len()];
     let mut lengths = Vec::with_capacity(demos.len());
@@ -171,6 +274,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
             });
         }
         let cols = columns(demo, config)?;
+        check_values(demo, config, &cols, &range)?;
         let mut x = vec![0.0; n];
         x[tandem_core::PHASE_VELOCITY] = 1.0 / (t - 1) as f64;
         for (g, space) in layout.spaces.iter().enumerate() {
@@ -190,6 +294,24 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
             let mut res = Vec::with_capacity(usize::from(space.dofs));
             let dofs = usize::from(space.dofs);
             for d in 0..dofs {
+                let (weight, _) = largest_abs(w.column(d).iter().copied());
+                if !range.holds(weight) {
+                    let (value, k) = largest_abs(y.column(d).iter().copied());
+                    return Err(Error::Range {
+                        name: demo.name.clone(),
+                        message: format!(
+                            "column `{}` (space `{}`): basis weights up to {}, beyond {}, from \
+                             values up to {} ({}); check the units and for glitches, or raise \
+                             `ridge` if the basis is badly conditioned",
+                            config.spaces[g].columns[d],
+                            config.spaces[g].name,
+                            sci(weight),
+                            range.describe(),
+                            sci(value),
+                            sample_at(k)
+                        ),
+                    });
+                }
                 // Function after function within the space (see `Layout`).
                 for j in 0..b {
                     x[offset + j * dofs + d] = w[(j, d)];
@@ -209,6 +331,23 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
                 usize::from(lmo.order),
                 lmo.ridge,
             )?;
+            let (term, at) = largest_abs(terms.iter().copied());
+            if !range.holds(term) {
+                // Term k is an m×n matrix, column-major (as `fit_lmo` writes it).
+                let (m, term_len) = (cols.values[jg].len(), layout.lmo_term_len());
+                let (order, c, i) = (at / term_len, at % term_len / m, at % m);
+                return Err(Error::Range {
+                    name: demo.name.clone(),
+                    message: format!(
+                        "the LMO term {order} from `{}` to `{}` reaches {}, beyond {}; check the \
+                         units of those columns and for glitches, or raise `lmo.ridge`",
+                        config.spaces[tg].columns[c],
+                        config.spaces[jg].columns[i],
+                        sci(term),
+                        range.describe()
+                    ),
+                });
+            }
             layout.lmo_mut(&mut x).copy_from_slice(&terms);
         }
         states.push(x);
@@ -244,6 +383,17 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     let e = config.ensemble.unwrap_or(demos.len()).max(2);
     let mut ensemble = initial_ensemble(&states, &mean, &cov, e, config.seed)?;
     start_one_step_early(&mut ensemble, &layout);
+    if let Some(at) = ensemble.iter().position(|&v| !range.holds(v)) {
+        return Err(Error::Training(format!(
+            "ensemble member {} of {e} holds {}, beyond {}: members past the {} demos' own are \
+             drawn from their spread, so set `ensemble` to at most {} or check the demos' units",
+            at / n.max(1) + 1,
+            sci(ensemble[at]),
+            range.describe(),
+            demos.len(),
+            demos.len()
+        )));
+    }
 
     let velocities: Vec<f64> = lengths.iter().map(|&t| 1.0 / (t - 1) as f64).collect();
     let v_mean = velocities.iter().sum::<f64>() / velocities.len() as f64;
@@ -269,7 +419,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     params
         .validate()
         .map_err(|e| Error::Training(format!("parameters: {e}")))?;
-    Ok(Model {
+    let model = Model {
         config: config.clone(),
         params,
         ensemble,
@@ -278,7 +428,9 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
         state_cov: cov,
         residual,
         demo_lengths: lengths,
-    })
+    };
+    check_loadable(&model)?;
+    Ok(model)
 }
 
 /// Puts every member one step before its demo's first sample: δ = −δ̇ and ℓ stepped back by
@@ -361,4 +513,33 @@ fn initial_ensemble(
         ensemble.extend_from_slice(&member);
     }
     Ok(ensemble)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_the_loader_refuses_is_an_error() {
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let mut model = train(&data.train, &config).unwrap();
+        check_loadable(&model).unwrap();
+        // A weight past ±1e6 that no earlier check saw (here put in by hand).
+        let last = model.ensemble.len() - 1;
+        model.ensemble[last] = 2e6;
+        let err = check_loadable(&model).unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "training: the trained model would not load: model parameter out of range"
+        );
+    }
+
+    #[test]
+    fn numbers_in_messages_are_short() {
+        assert_eq!(sci(1e8), "1e8");
+        assert_eq!(sci(1e6), "1e6");
+        assert_eq!(sci(5_631_738.96), "5.632e6");
+        assert_eq!(sci(-0.00125), "-1.25e-3");
+    }
 }
