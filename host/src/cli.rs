@@ -335,12 +335,24 @@ pub fn eval(
     result
 }
 
+/// How many demos `tandem demo` generates: three quarters train and the rest are held out, and
+/// training needs two demos to spread an ensemble (one collapses it); beyond 1000 the run
+/// takes hours.
+pub const DEMO_SIZES: std::ops::RangeInclusive<u64> = 3..=1000;
+
 /// `tandem demo`: generate the UR5 dataset, evaluate, replay a held-out demo through the
 /// firmware loop, print the table, write the report.
 ///
 /// # Errors
-/// Any step's error.
+/// [`Error::Usage`] for a `demos` outside [`DEMO_SIZES`]; any step's error.
 pub fn demo(dir: &Path, demos: usize) -> Result<String> {
+    if !DEMO_SIZES.contains(&(demos as u64)) {
+        return Err(Error::Usage(format!(
+            "--demos {demos}: need {} to {}",
+            DEMO_SIZES.start(),
+            DEMO_SIZES.end()
+        )));
+    }
     let config = Config::built_in("ur5")?;
     let data = crate::datasets::generate_sized("ur5", crate::datasets::DEFAULT_SEED, demos)
         .map_err(|e| Error::Usage(e.to_string()))?;
@@ -388,19 +400,31 @@ pub struct BenchFigures {
     pub ekf_ratio: Option<f64>,
 }
 
+/// The most steps `tandem bench` times: their times are kept (8 bytes a step) for the median,
+/// and 10 million steps of the `iiwa` size take minutes.
+pub const MAX_BENCH_STEPS: u64 = 10_000_000;
+
 /// `tandem bench`: times the step of a model file (or of a config's model trained on its
 /// built-in dataset) on observations drawn from the model's own mean trajectory; with
 /// `ekf_steps` (a config only: the EKF needs the training covariance, which a model file does
 /// not keep), also the project's EKF on the same model and observations.
 ///
 /// # Errors
-/// Reading, training or usage errors.
+/// Reading, training or usage errors; [`Error::Usage`] for `steps` (or `ekf_steps`) of 0 or
+/// above [`MAX_BENCH_STEPS`].
 pub fn bench(
     model: Option<&Path>,
     config: Option<&Config>,
     steps: usize,
     ekf_steps: Option<usize>,
 ) -> Result<BenchFigures> {
+    for n in std::iter::once(steps).chain(ekf_steps) {
+        if n == 0 || n as u64 > MAX_BENCH_STEPS {
+            return Err(Error::Usage(format!(
+                "--steps {n}: need 1 to {MAX_BENCH_STEPS}"
+            )));
+        }
+    }
     if ekf_steps.is_some() && model.is_some() {
         return Err(Error::Usage(
             "--ekf needs --config: a model file does not keep the training covariance the EKF starts from".into(),

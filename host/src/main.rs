@@ -93,14 +93,14 @@ enum Command {
     /// Time the filter step of a model, to know before flashing whether it fits the loop.
     Bench {
         /// Model file.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "config")]
         model: Option<PathBuf>,
         /// Or a config naming a built-in dataset: train on it first.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Steps to time.
-        #[arg(long, default_value_t = 20_000)]
-        steps: usize,
+        /// Steps to time, at most 10000000 (the times are kept to take their median).
+        #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(1..=cli::MAX_BENCH_STEPS))]
+        steps: u64,
         /// Also time the project's EKF on the same model and observations (as many steps;
         /// with --config only).
         #[arg(long)]
@@ -115,9 +115,10 @@ enum Command {
         /// Report folder.
         #[arg(long, default_value = "tandem-report")]
         out: PathBuf,
-        /// Number of demos to generate (60 is the paper's size).
-        #[arg(long, default_value_t = 60)]
-        demos: usize,
+        /// Number of demos to generate, 3 to 1000 (60 is the paper's size): three quarters
+        /// train, the rest are held out, and training needs at least two.
+        #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(cli::DEMO_SIZES))]
+        demos: u64,
     },
 }
 
@@ -208,6 +209,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             json,
         } => {
             let config = config.map(|c| Config::load(&c)).transpose()?;
+            let steps = usize::try_from(steps)?;
             let f = cli::bench(
                 model.as_deref(),
                 config.as_ref(),
@@ -231,7 +233,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         Command::Demo { out: dir, demos } => {
-            let text = cli::demo(&dir, demos)?;
+            let text = cli::demo(&dir, usize::try_from(demos)?)?;
             write!(out, "{text}")?;
         }
     }
