@@ -95,9 +95,18 @@ fn infer_in<T: Real>(
     })?;
     let mut filter: HostFilter<T> = file.filter(model)?;
     let layout = filter.layout().clone();
+    meta.check(&layout).map_err(|message| Error::Metadata {
+        path: model.to_path_buf(),
+        message,
+    })?;
     let observed = meta.observed_columns(&layout);
     let demo = read_demo(input, &observed, Cells::MayBeEmpty)?;
     let rows = infer::observed_rows(&demo, &observed, input)?;
+    if rows.is_empty() {
+        return Err(Error::NoSamples {
+            path: input.to_path_buf(),
+        });
+    }
     if let Some(k) = forecast_at {
         if k >= rows.len() {
             return Err(Error::Usage(format!(
@@ -106,24 +115,26 @@ fn infer_in<T: Real>(
             )));
         }
     }
-    let mut outputs = Vec::with_capacity(rows.len());
+    let shape = filter.estimate(tandem_core::Status::Missing, T::ZERO);
+    let mut steps = Vec::with_capacity(rows.len());
     let mut forecast_text = String::new();
     for (k, row) in rows.iter().enumerate() {
-        let step =
-            infer::run(&mut filter, std::slice::from_ref(row), input).map_err(|e| match e {
+        let step = infer::run_steps(&mut filter, std::slice::from_ref(row), input).map_err(
+            |e| match e {
                 Error::Step { path, source, .. } => Error::Step {
                     path,
                     row: k + 2,
                     source,
                 },
                 other => other,
-            })?;
-        outputs.extend(step);
+            },
+        )?;
+        steps.extend(step);
         if forecast_at == Some(k) {
             forecast_text = forecast_csv(
                 &filter,
                 meta,
-                outputs.last().map_or(0.0, |o| o.phase.to_f64()),
+                steps.last().map_or(0.0, |s| s.output.phase.to_f64()),
                 rows.len() - k - 1,
             );
         }
@@ -131,7 +142,7 @@ fn infer_in<T: Real>(
     let task_cols = meta.columns_of(&layout, Role::Task);
     let joint_cols = meta.columns_of(&layout, Role::Joint);
     let mut buf = Vec::new();
-    infer::write_outputs(&mut buf, &outputs, &task_cols, &joint_cols)
+    infer::write_outputs(&mut buf, &shape, &steps, &task_cols, &joint_cols)
         .map_err(crate::error::io(input))?;
     match out {
         Some(path) => {

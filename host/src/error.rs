@@ -50,6 +50,12 @@ pub enum Error {
         /// What is wrong with the value.
         message: String,
     },
+    /// A demo or an input file has no samples (no data rows).
+    #[error("{path}: no samples (the file has no data rows)")]
+    NoSamples {
+        /// The file.
+        path: PathBuf,
+    },
     /// A demo has too few samples for the basis.
     #[error("{name}: {samples} samples, but space `{space}` has {basis} basis functions (a demo needs at least as many samples as the largest basis)")]
     TooShort {

@@ -2,7 +2,7 @@
 
 use crate::{Demo, Error, HostFilter, Result};
 use std::{io::Write, path::Path};
-use tandem_core::{Output, Real, Role};
+use tandem_core::{Output, Real, Role, Status};
 
 /// The observed columns of `demo`, by name, as one row per sample (NaN where a cell is empty).
 ///
@@ -48,20 +48,74 @@ pub fn step_row<T: Real>(
     }
 }
 
+/// What became of one sample in `tandem infer`: the filter's own status, or why it refused the
+/// update (the predict step stands and the outputs are its estimate).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SampleStatus {
+    /// The step succeeded: accepted, partial, missing (no sample) or outlier (gated).
+    Filter(Status),
+    /// The update was refused: `Collapsed`, `NotPositiveDefinite` or `Overflow`.
+    Refused(tandem_core::Error),
+}
+
+impl SampleStatus {
+    /// The word in the `status` column: `accepted`, `partial`, `missing`, `outlier`;
+    /// `collapsed` (every member predicts the same observation), `rejected` (the innovation
+    /// covariance S is not positive definite), `overflow` (the update would overflow the state).
+    pub fn label(&self) -> String {
+        match self {
+            Self::Filter(status) => format!("{status:?}").to_lowercase(),
+            Self::Refused(tandem_core::Error::Collapsed) => "collapsed".into(),
+            Self::Refused(tandem_core::Error::Overflow) => "overflow".into(),
+            Self::Refused(_) => "rejected".into(),
+        }
+    }
+}
+
+/// One sample's outputs and what became of it.
+#[derive(Clone, Copy, Debug)]
+pub struct Step<T> {
+    /// The filter's outputs after the sample (the predict-only estimate when refused, whose
+    /// own status says `Missing`).
+    pub output: Output<T>,
+    /// What became of the sample.
+    pub status: SampleStatus,
+}
+
 /// Streams every row through the filter. A step that fails numerically (S not positive
-/// definite, collapse) still yields the predict-only estimate, with status `Missing`.
+/// definite, collapse, overflow) still yields the predict-only estimate, with status
+/// `Missing`; [`run_steps`] says which.
 ///
 /// # Errors
-/// [`Error::Step`] for a sample the filter rejects as malformed (wrong length).
+/// As [`run_steps`].
 pub fn run<T: Real>(
     filter: &mut HostFilter<T>,
     rows: &[Vec<f64>],
     path: &Path,
 ) -> Result<Vec<Output<T>>> {
-    let mut outputs = Vec::with_capacity(rows.len());
+    Ok(run_steps(filter, rows, path)?
+        .into_iter()
+        .map(|s| s.output)
+        .collect())
+}
+
+/// Streams every row through the filter, as the firmware does: a step that fails numerically
+/// yields the predict-only estimate, with the reason in its [`SampleStatus`].
+///
+/// # Errors
+/// [`Error::Step`] for a sample the filter rejects as malformed (wrong length, not finite).
+pub fn run_steps<T: Real>(
+    filter: &mut HostFilter<T>,
+    rows: &[Vec<f64>],
+    path: &Path,
+) -> Result<Vec<Step<T>>> {
+    let mut steps = Vec::with_capacity(rows.len());
     for (k, row) in rows.iter().enumerate() {
-        match step_row(filter, row) {
-            Ok(out) => outputs.push(out),
+        steps.push(match step_row(filter, row) {
+            Ok(output) => Step {
+                output,
+                status: SampleStatus::Filter(output.status),
+            },
             Err(
                 source @ (tandem_core::Error::SampleLength { .. }
                 | tandem_core::Error::NonFinite { .. }),
@@ -72,10 +126,13 @@ pub fn run<T: Real>(
                     source,
                 });
             }
-            Err(_) => outputs.push(filter.estimate(tandem_core::Status::Missing, T::ZERO)),
-        }
+            Err(e) => Step {
+                output: filter.estimate(Status::Missing, T::ZERO),
+                status: SampleStatus::Refused(e),
+            },
+        });
     }
-    Ok(outputs)
+    Ok(steps)
 }
 
 /// The ensemble-mean trajectory of space `g` at the given phases: φ(p)ᵀ w̄.
@@ -133,13 +190,17 @@ pub fn remaining_phases(from: f64, count: usize) -> Vec<f64> {
     }
 }
 
-/// Writes the outputs as CSV: one row per sample.
+/// Writes the outputs as CSV: one row per sample. The header comes from `shape`, any output of
+/// the filter (its estimate before the first sample will do), so that it names every column
+/// the rows hold whatever the input; a column without a name in `task_columns` or
+/// `joint_columns` is numbered.
 ///
 /// # Errors
-/// [`Error::Io`].
+/// Any error of `w`.
 pub fn write_outputs<T: Real, W: Write>(
     mut w: W,
-    outputs: &[Output<T>],
+    shape: &Output<T>,
+    steps: &[Step<T>],
     task_columns: &[String],
     joint_columns: &[String],
 ) -> std::io::Result<()> {
@@ -158,20 +219,19 @@ pub fn write_outputs<T: Real, W: Write>(
         ("fused", joint_columns),
     ];
     let estimates = |o: &Output<T>| [o.task, o.joint, o.mapped, o.fused];
-    let first = outputs.first();
-    for (gi, (prefix, cols)) in groups.iter().enumerate() {
-        let len = first.map_or(0, |o| estimates(o)[gi].len());
-        for c in cols.iter().take(len) {
+    for ((prefix, cols), est) in groups.iter().zip(estimates(shape)) {
+        for d in 0..est.len() {
+            let c = cols.get(d).cloned().unwrap_or_else(|| d.to_string());
             header.push(format!("{prefix}_{c}"));
             header.push(format!("{prefix}_{c}_var"));
         }
     }
     writeln!(w, "{}", header.join(","))?;
-    for (k, o) in outputs.iter().enumerate() {
-        let status = format!("{:?}", o.status).to_lowercase();
+    for (k, step) in steps.iter().enumerate() {
+        let o = &step.output;
         let mut row = vec![
             k.to_string(),
-            status,
+            step.status.label(),
             fmt(o.nis),
             fmt(o.phase),
             fmt(o.phase_var),
@@ -195,4 +255,42 @@ fn fmt<T: Real>(v: T) -> String {
 /// The index of the first space with `role`.
 pub fn space_of<T: Real>(filter: &HostFilter<T>, role: Role) -> Option<usize> {
     filter.layout().spaces.iter().position(|s| s.role == role)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{datasets, train, Config};
+
+    #[test]
+    fn the_header_names_every_column_of_the_model_even_without_samples() {
+        let config = Config::built_in("ur5").unwrap();
+        let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 6).unwrap();
+        let filter = train::train(&data.train, &config)
+            .unwrap()
+            .filter::<f32>()
+            .unwrap();
+        let shape = filter.estimate(Status::Missing, 0.0);
+        let mut text = Vec::new();
+        write_outputs(&mut text, &shape, &[], &["a".into()], &[]).unwrap();
+        let header = String::from_utf8(text).unwrap();
+        // 6 leading columns, then mean and variance of 3 task dofs and 3 × 6 joint dofs.
+        assert_eq!(header.trim_end().split(',').count(), 6 + 2 * (3 + 3 * 6));
+        assert!(header.starts_with(
+            "sample,status,nis,phase,phase_var,phase_velocity,task_a,task_a_var,task_1,"
+        ));
+        assert!(
+            header.trim_end().ends_with("fused_5,fused_5_var"),
+            "{header}"
+        );
+    }
+
+    #[test]
+    fn a_refused_update_is_labelled_by_its_reason() {
+        let label = |e| SampleStatus::Refused(e).label();
+        assert_eq!(label(tandem_core::Error::Collapsed), "collapsed");
+        assert_eq!(label(tandem_core::Error::NotPositiveDefinite), "rejected");
+        assert_eq!(label(tandem_core::Error::Overflow), "overflow");
+        assert_eq!(SampleStatus::Filter(Status::Outlier).label(), "outlier");
+    }
 }

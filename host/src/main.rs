@@ -33,6 +33,13 @@ enum Command {
         out: PathBuf,
     },
     /// Stream a demo's observed columns through a model sample by sample, as the board would.
+    ///
+    /// One output row per sample; its `status` is `accepted` (every observed value used),
+    /// `partial` (some cells empty, the rest used), `missing` (no value: predict only),
+    /// `outlier` (gated: predict only), or, where the update was refused and the predict stands,
+    /// `collapsed` (every member predicts the same observation), `rejected` (the innovation
+    /// covariance is not positive definite) or `overflow` (the update would overflow the
+    /// state).
     Infer {
         /// Model file.
         #[arg(long)]

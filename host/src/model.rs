@@ -65,6 +65,31 @@ impl Metadata {
         }
     }
 
+    /// Checks that the names fit `layout`: a name per space and a column per dof.
+    ///
+    /// # Errors
+    /// What does not fit, for [`Error::Metadata`].
+    pub fn check<T: Real>(&self, layout: &Layout<T>) -> Result<(), String> {
+        if self.spaces.len() != layout.spaces.len() {
+            return Err(format!(
+                "names {} spaces, the model has {}",
+                self.spaces.len(),
+                layout.spaces.len()
+            ));
+        }
+        for (g, (space, names)) in layout.spaces.iter().zip(&self.spaces).enumerate() {
+            if names.columns.len() != usize::from(space.dofs) {
+                return Err(format!(
+                    "space {g} (`{}`) names {} columns, the model's space has {} dofs",
+                    names.name,
+                    names.columns.len(),
+                    space.dofs
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Observed columns in state order, given the layout's roles.
     pub fn observed_columns<T: Real>(&self, layout: &Layout<T>) -> Vec<String> {
         layout
@@ -240,5 +265,28 @@ impl ModelFile {
             vec![T::ZERO; m * n],
         );
         Filter::from_model(&self.bytes, buffers).map_err(model_err)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metadata_that_does_not_fit_the_layout_is_refused() {
+        let config = Config::built_in("handover").unwrap();
+        let mut meta = Metadata::of(&config);
+        let layout = crate::train::layout(&config);
+        assert_eq!(meta.check(&layout), Ok(()));
+        meta.spaces[1].columns.pop();
+        assert_eq!(
+            meta.check(&layout),
+            Err("space 1 (`baton`) names 2 columns, the model's space has 3 dofs".into())
+        );
+        meta.spaces.pop();
+        assert_eq!(
+            meta.check(&layout),
+            Err("names 2 spaces, the model has 3".into())
+        );
     }
 }

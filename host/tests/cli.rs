@@ -2,7 +2,7 @@
 //! messages of bad flags and bad input, and the files it writes.
 
 use std::{
-    path::Path,
+    path::{Path, PathBuf},
     process::{Command, Output},
 };
 
@@ -57,4 +57,158 @@ fn numeric_flags_out_of_range_are_usage_errors_not_panics() {
 fn bench_takes_a_model_or_a_config_not_both() {
     let out = tandem(&["bench", "--model", "m.tdm", "--config", "ur5"]);
     assert_fails(&out, 2, &["--model", "--config", "cannot be used with"]);
+}
+
+/// A config observing `x` with task space `y`, five basis functions each.
+const XY_CONFIG: &str = r#"name = "xy"
+rate_hz = 120
+
+[[space]]
+name = "hand"
+role = "observed"
+columns = ["x"]
+basis = 5
+width = 0.02
+
+[[space]]
+name = "tool"
+role = "task"
+columns = ["y"]
+basis = 5
+width = 0.02
+"#;
+
+/// Writes `xy.toml` and `demos/d{i}.csv` for each of `demos` (rows of `x,y`) into `dir`,
+/// trains `model.tdm` there and returns its path.
+fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) -> PathBuf {
+    std::fs::write(dir.join("xy.toml"), XY_CONFIG).unwrap();
+    let folder = dir.join("demos");
+    std::fs::create_dir_all(&folder).unwrap();
+    for (i, rows) in demos.iter().enumerate() {
+        write_xy(&folder.join(format!("d{i}.csv")), rows);
+    }
+    let out = tandem_in(
+        dir,
+        &[
+            "train",
+            "--config",
+            "xy.toml",
+            "--demos",
+            "demos",
+            "--out",
+            "model.tdm",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    dir.join("model.tdm")
+}
+
+fn write_xy(path: &Path, rows: &[(f64, f64)]) {
+    let mut text = String::from("x,y\n");
+    for (x, y) in rows {
+        text += &format!("{x},{y}\n");
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Demos of a reach: x from 0 to 1 scaled by `1 + i/10`, y following it.
+fn reaches(count: usize, len: usize) -> Vec<Vec<(f64, f64)>> {
+    (0..count)
+        .map(|i| {
+            let s = 1.0 + i as f64 / 10.0;
+            (0..len)
+                .map(|k| {
+                    let p = k as f64 / (len - 1) as f64;
+                    (s * p, s * (1.0 - p * p))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The status column of `tandem infer`'s CSV output, counted.
+fn status_counts(csv: &str) -> std::collections::BTreeMap<String, usize> {
+    let mut counts = std::collections::BTreeMap::new();
+    for line in csv.lines().skip(1) {
+        let status = line.split(',').nth(1).unwrap_or_default().to_string();
+        *counts.entry(status).or_insert(0) += 1;
+    }
+    counts
+}
+
+#[test]
+fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    // Identical constant demos: every member predicts the same observation, so each update is
+    // refused as a collapsed ensemble although every sample is present.
+    let model = train_xy(dir.path(), &vec![vec![(0.5, 0.2); 40]; 4]);
+    let input = dir.path().join("in.csv");
+    write_xy(&input, &reaches(1, 40)[0]);
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "infer",
+            "--model",
+            model.to_str().unwrap(),
+            "--input",
+            "in.csv",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let counts = status_counts(&stdout(&out));
+    assert_eq!(counts.get("missing"), None, "{counts:?}");
+    assert!(
+        counts.get("collapsed").copied().unwrap_or(0) > 0,
+        "{counts:?}"
+    );
+    assert_eq!(counts.values().sum::<usize>(), 40);
+    let help = stdout(&tandem(&["infer", "--help"]));
+    for status in [
+        "accepted",
+        "partial",
+        "missing",
+        "outlier",
+        "collapsed",
+        "rejected",
+        "overflow",
+    ] {
+        assert!(help.contains(status), "`{status}` not in help: {help}");
+    }
+}
+
+#[test]
+fn infer_header_comes_from_the_model_and_an_input_without_samples_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = train_xy(dir.path(), &reaches(5, 30));
+    let model = model.to_str().unwrap();
+    write_xy(&dir.path().join("one.csv"), &reaches(1, 30)[0][..1]);
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", model, "--input", "one.csv"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines[0],
+        "sample,status,nis,phase,phase_var,phase_velocity,task_y,task_y_var"
+    );
+    assert_eq!(lines[1].split(',').count(), lines[0].split(',').count());
+
+    write_xy(&dir.path().join("header_only.csv"), &[]);
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "infer",
+            "--model",
+            model,
+            "--input",
+            "header_only.csv",
+            "--out",
+            "pred.csv",
+        ],
+    );
+    assert_fails(&out, 1, &["header_only.csv: no samples"]);
+    assert!(stdout(&out).is_empty());
+    assert!(!dir.path().join("pred.csv").exists());
 }
