@@ -302,13 +302,24 @@ pub fn eval(
     seed: u64,
 ) -> Result<crate::eval::Evaluation> {
     let (name, train, test) = match (train_dir, test_dir) {
-        (Some(tr), Some(te)) => (
-            tr.display().to_string(),
-            read_folder(tr, &config.npy_columns)?,
-            read_folder(te, &config.npy_columns)?,
-        ),
+        (Some(tr), Some(te)) => {
+            let test = read_folder(te, &config.npy_columns)?;
+            crate::eval::require_samples(&test, Some(te))?;
+            (
+                tr.display().to_string(),
+                read_folder(tr, &config.npy_columns)?,
+                test,
+            )
+        }
         (Some(tr), None) => {
             let all = read_folder(tr, &config.npy_columns)?;
+            if all.len() < 5 {
+                return Err(Error::TooFewToSplit {
+                    path: tr.to_path_buf(),
+                    found: all.len(),
+                });
+            }
+            crate::eval::require_samples(&all, Some(tr))?;
             let (test, train): (Vec<_>, Vec<_>) =
                 all.into_iter().enumerate().partition(|(i, _)| i % 5 == 4);
             let strip =

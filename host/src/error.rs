@@ -56,6 +56,17 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// A demo folder split by holding out every fifth demo has too few to hold one out.
+    #[error("{path}: {found} demos, but holding out every 5th for testing needs at least 5 (or give --test with a folder of test demos)")]
+    TooFewToSplit {
+        /// The folder.
+        path: PathBuf,
+        /// The demos it holds.
+        found: usize,
+    },
+    /// There are no test demos to evaluate on or replay.
+    #[error("no test demos")]
+    NoTestDemos,
     /// A demo has too few samples for the basis.
     #[error("{name}: {samples} samples, but space `{space}` has {basis} basis functions (a demo needs at least as many samples as the largest basis)")]
     TooShort {

@@ -7,7 +7,11 @@ use crate::{
     Config, Demo, Error, HostFilter, Model, Result,
 };
 use serde::Serialize;
-use std::{collections::BTreeMap, time::Instant};
+use std::{
+    collections::BTreeMap,
+    path::{Path, PathBuf},
+    time::Instant,
+};
 use tandem_core::{Real, Role};
 
 /// One method's figures; `None` where a metric does not apply.
@@ -287,6 +291,19 @@ fn run_filter<T: Real>(
     Ok((trace, times, mean(&forecast_err)))
 }
 
+/// Checks that every demo has a sample: a test demo without one would give no figure at all.
+///
+/// # Errors
+/// [`Error::NoSamples`] for the first that has none, named `dir/NAME` when `dir` is given.
+pub fn require_samples(demos: &[Demo], dir: Option<&Path>) -> Result<()> {
+    match demos.iter().find(|d| d.is_empty()) {
+        Some(d) => Err(Error::NoSamples {
+            path: dir.map_or_else(|| PathBuf::from(&d.name), |dir| dir.join(&d.name)),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// The built-in methods that need nothing but the filter.
 pub const FILTER_METHODS: [&str; 2] = ["fusion", "enkf"];
 
@@ -304,8 +321,9 @@ pub fn evaluate(
     progress: &dyn Fn(&str),
 ) -> Result<Evaluation> {
     if test_demos.is_empty() {
-        return Err(Error::Usage("no test demos".into()));
+        return Err(Error::NoTestDemos);
     }
+    require_samples(test_demos, None)?;
     let streams: Vec<Streams> = test_demos
         .iter()
         .map(|d| streams(d, config))

@@ -60,7 +60,8 @@ impl Replay {
 /// observed columns at 120 Hz; also runs the host filter on the same rows.
 ///
 /// # Errors
-/// [`Error::Usage`] when the model is not of the `ur5` size; reading errors.
+/// Reading or model errors; [`Error::Step`] for a malformed row. A model of another size than
+/// `ur5` boots to a fault code (in [`Replay::fault`]), not an error.
 pub fn replay(model_bytes: &[u8], config: &Config, demo: &Demo) -> Result<Replay> {
     let s = streams(demo, config)?;
     let rows: Vec<f32> = s.observed.iter().flatten().map(|&v| v as f32).collect();
@@ -87,12 +88,11 @@ pub fn replay(model_bytes: &[u8], config: &Config, demo: &Demo) -> Result<Replay
     let file =
         crate::ModelFile::from_bytes(model_bytes.to_vec(), std::path::Path::new("<demo model>"))?;
     let mut host: HostFilter<f32> = file.filter(std::path::Path::new("<demo model>"))?;
-    let mut host_commands = Vec::with_capacity(commands.len());
-    for row in &s.observed {
-        let out = infer::step_row(&mut host, row)
-            .map_err(|e| Error::Usage(format!("host replay: {e}")))?;
-        host_commands.extend_from_slice(out.fused.mean());
-    }
+    // As the firmware does, a refused update leaves the predict-only estimate standing.
+    let host_commands = infer::run(&mut host, &s.observed, std::path::Path::new(&demo.name))?
+        .iter()
+        .flat_map(|out| out.fused.mean().to_vec())
+        .collect();
     let truth = s.joint.unwrap_or_default().into_iter().flatten().collect();
     Ok(Replay {
         commands,
@@ -109,9 +109,7 @@ pub fn replay(model_bytes: &[u8], config: &Config, demo: &Demo) -> Result<Replay
 /// # Errors
 /// Training or replay errors.
 pub fn replay_report(config: &Config, train_demos: &[Demo], test: &[Demo]) -> Result<String> {
-    let demo = test
-        .first()
-        .ok_or_else(|| Error::Usage("no test demo to replay".into()))?;
+    let demo = test.first().ok_or(Error::NoTestDemos)?;
     let model = train(train_demos, config)?;
     let bytes = model.to_bytes::<f32>()?;
     let r = replay(&bytes, config, demo)?;

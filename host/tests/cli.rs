@@ -212,3 +212,35 @@ fn infer_header_comes_from_the_model_and_an_input_without_samples_is_an_error() 
     assert!(stdout(&out).is_empty());
     assert!(!dir.path().join("pred.csv").exists());
 }
+
+/// Writes each of `demos` as `dir/NAME/d{i}.csv`.
+fn write_folder(dir: &Path, name: &str, demos: &[Vec<(f64, f64)>]) {
+    let folder = dir.join(name);
+    std::fs::create_dir_all(&folder).unwrap();
+    for (i, rows) in demos.iter().enumerate() {
+        write_xy(&folder.join(format!("d{i}.csv")), rows);
+    }
+}
+
+#[test]
+fn eval_refuses_a_test_demo_without_samples_and_a_split_of_too_few_demos() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(dir.path(), "train", &reaches(5, 30));
+    write_folder(dir.path(), "test", &[reaches(1, 30)[0].clone(), Vec::new()]);
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "eval", "--config", "xy.toml", "--train", "train", "--test", "test",
+        ],
+    );
+    assert_fails(&out, 1, &["d1", "no samples"]);
+    assert!(stdout(&out).is_empty());
+
+    write_folder(dir.path(), "four", &reaches(4, 30));
+    let out = tandem_in(
+        dir.path(),
+        &["eval", "--config", "xy.toml", "--train", "four"],
+    );
+    assert_fails(&out, 1, &["four: 4 demos", "at least 5", "--test"]);
+}
