@@ -62,7 +62,8 @@ fn progress(len: u64, what: &'static str) -> indicatif::ProgressBar {
     }
 }
 
-/// `tandem infer`.
+/// `tandem infer`; returns the warnings for standard error (an input whose median NIS is
+/// implausible for the model: [`infer::implausible_nis`]).
 ///
 /// # Errors
 /// Any reading or model error; [`Error::Metadata`] when the model carries no column names.
@@ -72,7 +73,7 @@ pub fn infer(
     out: Option<&Path>,
     forecast_at: Option<usize>,
     stdout: &mut dyn Write,
-) -> Result<()> {
+) -> Result<Vec<String>> {
     let file = ModelFile::read(model)?;
     if file.header.scalar == 8 {
         infer_in::<f64>(&file, model, input, out, forecast_at, stdout)
@@ -88,7 +89,7 @@ fn infer_in<T: Real>(
     out: Option<&Path>,
     forecast_at: Option<usize>,
     stdout: &mut dyn Write,
-) -> Result<()> {
+) -> Result<Vec<String>> {
     let meta = file.metadata.as_ref().ok_or_else(|| Error::Metadata {
         path: model.to_path_buf(),
         message: "no column names in this model file".into(),
@@ -139,6 +140,19 @@ fn infer_in<T: Real>(
             );
         }
     }
+    let warnings = infer::implausible_nis(&steps, &rows)
+        .map(|median| {
+            format!(
+                "{}: median NIS {median:.3e} per observed value, over {} times what the model's \
+                 noise allows: are the input's units or columns those of the training demos \
+                 ({})? (mm for m, degrees for radians, another marker)",
+                input.display(),
+                infer::IMPLAUSIBLE_NIS_PER_DOF,
+                observed.join(", ")
+            )
+        })
+        .into_iter()
+        .collect();
     let task_cols = meta.columns_of(&layout, Role::Task);
     let joint_cols = meta.columns_of(&layout, Role::Joint);
     let mut buf = Vec::new();
@@ -161,7 +175,7 @@ fn infer_in<T: Real>(
                 .map_err(crate::error::io("<stdout>"))?;
         }
     }
-    Ok(())
+    Ok(warnings)
 }
 
 /// The forecast of every non-observed space from `phase` to 1 over `count` samples, as CSV.

@@ -135,6 +135,33 @@ pub fn run_steps<T: Real>(
     Ok(steps)
 }
 
+/// How far beyond its dofs M the median normalised innovation squared may go before the input
+/// looks wrong: a χ² with M dofs has mean M, and exceeds 1000·M with no plausible probability.
+pub const IMPLAUSIBLE_NIS_PER_DOF: f64 = 1000.0;
+
+/// The median over the updated samples (accepted, partial, outlier) of NIS per observed value
+/// present, when it is above [`IMPLAUSIBLE_NIS_PER_DOF`]: the sign of an input in other units
+/// or other columns than the training demos'.
+pub fn implausible_nis<T: Real>(steps: &[Step<T>], rows: &[Vec<f64>]) -> Option<f64> {
+    let mut per_dof: Vec<f64> = steps
+        .iter()
+        .zip(rows)
+        .filter(|(s, _)| {
+            matches!(
+                s.status,
+                SampleStatus::Filter(Status::Accepted | Status::Partial | Status::Outlier)
+            )
+        })
+        .map(|(s, row)| {
+            let present = row.iter().filter(|v| !v.is_nan()).count().max(1);
+            s.output.nis.to_f64() / present as f64
+        })
+        .collect();
+    per_dof.sort_by(f64::total_cmp);
+    let median = *per_dof.get(per_dof.len() / 2)?;
+    (median > IMPLAUSIBLE_NIS_PER_DOF).then_some(median)
+}
+
 /// The ensemble-mean trajectory of space `g` at the given phases: φ(p)ᵀ w̄.
 pub fn forecast<T: Real>(filter: &HostFilter<T>, g: usize, phases: &[f64]) -> Vec<Vec<f64>> {
     let layout = filter.layout();

@@ -162,7 +162,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             out: path,
             forecast,
         } => {
-            cli::infer(&model, &input, path.as_deref(), forecast, &mut out)?;
+            for warning in cli::infer(&model, &input, path.as_deref(), forecast, &mut out)? {
+                eprintln!("warning: {warning}");
+            }
         }
         Command::Inspect { model } => {
             let text =

@@ -244,3 +244,27 @@ fn eval_refuses_a_test_demo_without_samples_and_a_split_of_too_few_demos() {
     );
     assert_fails(&out, 1, &["four: 4 demos", "at least 5", "--test"]);
 }
+
+#[test]
+fn infer_warns_once_when_the_input_is_far_from_the_model_as_in_other_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = train_xy(dir.path(), &reaches(5, 40));
+    let model = model.to_str().unwrap();
+    let metres = reaches(1, 40).remove(0);
+    let millimetres: Vec<(f64, f64)> = metres.iter().map(|(x, y)| (x * 1e3, y * 1e3)).collect();
+    write_xy(&dir.path().join("m.csv"), &metres);
+    write_xy(&dir.path().join("mm.csv"), &millimetres);
+    let out = tandem_in(dir.path(), &["infer", "--model", model, "--input", "m.csv"]);
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(stderr(&out), "");
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", model, "--input", "mm.csv"],
+    );
+    assert_eq!(out.status.code(), Some(0));
+    let err = stderr(&out);
+    assert_eq!(err.matches("warning:").count(), 1, "{err}");
+    for needle in ["mm.csv", "median NIS", "units", "columns"] {
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+    }
+}
