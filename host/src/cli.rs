@@ -2,9 +2,9 @@
 
 use crate::{
     infer,
-    io::{read_demo, read_folder, write_atomic, Cells},
+    io::{read_demo, read_folder, read_npy, write_atomic, Cells},
     model::{HostFilter, Metadata, ModelFile},
-    Config, Error, Result,
+    Config, Demo, Error, Result,
 };
 use std::{fmt::Write as _, io::Write, path::Path};
 use tandem_core::{Real, Role};
@@ -101,7 +101,7 @@ fn infer_in<T: Real>(
         message,
     })?;
     let observed = meta.observed_columns(&layout);
-    let demo = read_demo(input, &observed, Cells::MayBeEmpty)?;
+    let demo = read_input(input, model, meta, &observed)?;
     let rows = infer::observed_rows(&demo, &observed, input)?;
     if rows.is_empty() {
         return Err(Error::NoSamples {
@@ -178,6 +178,45 @@ fn infer_in<T: Real>(
     Ok(warnings)
 }
 
+/// The input of `tandem infer`: a CSV by its header; a `.npy` by the column names the model
+/// was trained with, or, for a model that keeps none, as an array of its observed columns.
+fn read_input(input: &Path, model: &Path, meta: &Metadata, observed: &[String]) -> Result<Demo> {
+    if input.extension().and_then(|e| e.to_str()) != Some("npy") {
+        return read_demo(input, observed, Cells::MayBeEmpty);
+    }
+    let names = if meta.npy_columns.is_empty() {
+        observed
+    } else {
+        &meta.npy_columns
+    };
+    read_npy(input, names).map_err(|e| match e {
+        // The reader's message speaks of a config; here the names come from the model.
+        Error::Npy { path, message } if message.contains("npy_columns") => {
+            let found = message.split(", but").next().unwrap_or_default();
+            let (n, list, s) = (
+                names.len(),
+                names.join(", "),
+                if names.len() == 1 { "" } else { "s" },
+            );
+            let message = if meta.npy_columns.is_empty() {
+                format!(
+                    "{found}, but model {} keeps no npy_columns (trained on CSV demos, or \
+                     before models kept them), so an array must hold just its {n} observed \
+                     column{s} ({list}): retrain with the config's npy_columns, or give a CSV",
+                    model.display()
+                )
+            } else {
+                format!(
+                    "{found}, but model {} was trained on arrays of {n} column{s} ({list})",
+                    model.display()
+                )
+            };
+            Error::Npy { path, message }
+        }
+        other => other,
+    })
+}
+
 /// The forecast of every non-observed space from `phase` to 1 over `count` samples, as CSV.
 fn forecast_csv<T: Real>(
     filter: &HostFilter<T>,
@@ -239,6 +278,9 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         file.bytes.len()
     );
     let _ = writeln!(s, "sizes        N = {n}, E = {e}, M = {m}");
+    if let Some(meta) = file.metadata.as_ref().filter(|m| !m.npy_columns.is_empty()) {
+        let _ = writeln!(s, "npy columns  {}", meta.npy_columns.join(", "));
+    }
     for (g, space) in p.layout.spaces.iter().enumerate() {
         let names = file.metadata.as_ref().and_then(|m| m.spaces.get(g));
         let label = names.map_or(format!("space {g}"), |n| n.name.clone());

@@ -37,6 +37,11 @@ pub struct Metadata {
     pub rate_hz: f64,
     /// Per space: name and columns.
     pub spaces: Vec<SpaceNames>,
+    /// The training config's `npy_columns`: the names of a `.npy` demo's columns, so that
+    /// `tandem infer` reads the arrays it was trained on. Absent from files written before it
+    /// was kept, and from those of configs without it (which keeps their bytes as they were).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub npy_columns: Vec<String>,
 }
 
 /// A space's names.
@@ -62,6 +67,7 @@ impl Metadata {
                     columns: s.columns.clone(),
                 })
                 .collect(),
+            npy_columns: config.npy_columns.clone(),
         }
     }
 
@@ -288,5 +294,21 @@ mod tests {
             meta.check(&layout),
             Err("names 2 spaces, the model has 3".into())
         );
+    }
+
+    #[test]
+    fn metadata_without_npy_columns_still_reads_and_csv_models_write_none() {
+        let old = r#"{"name":"h","rate_hz":120.0,"spaces":[{"name":"a","columns":["x"]}]}"#;
+        let meta: Metadata = serde_json::from_str(old).unwrap();
+        assert!(meta.npy_columns.is_empty());
+        // The names of a CSV-trained model are the bytes they were before npy_columns.
+        assert_eq!(serde_json::to_string(&meta).unwrap(), old);
+        let with = Metadata {
+            npy_columns: vec!["x".into()],
+            ..meta
+        };
+        let text = serde_json::to_string(&with).unwrap();
+        assert!(text.ends_with(r#","npy_columns":["x"]}"#), "{text}");
+        assert_eq!(serde_json::from_str::<Metadata>(&text).unwrap(), with);
     }
 }

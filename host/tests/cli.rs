@@ -2,7 +2,7 @@
 //! messages of bad flags and bad input, and the files it writes.
 
 use std::{
-    path::{Path, PathBuf},
+    path::Path,
     process::{Command, Output},
 };
 
@@ -78,9 +78,9 @@ basis = 5
 width = 0.02
 "#;
 
-/// Writes `xy.toml` and `demos/d{i}.csv` for each of `demos` (rows of `x,y`) into `dir`,
-/// trains `model.tdm` there and returns its path.
-fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) -> PathBuf {
+/// Writes `xy.toml` and `demos/d{i}.csv` for each of `demos` (rows of `x,y`) into `dir` and
+/// trains `model.tdm` there.
+fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) {
     std::fs::write(dir.join("xy.toml"), XY_CONFIG).unwrap();
     let folder = dir.join("demos");
     std::fs::create_dir_all(&folder).unwrap();
@@ -100,7 +100,6 @@ fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) -> PathBuf {
         ],
     );
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    dir.join("model.tdm")
 }
 
 fn write_xy(path: &Path, rows: &[(f64, f64)]) {
@@ -141,18 +140,12 @@ fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
     let dir = tempfile::tempdir().unwrap();
     // Identical constant demos: every member predicts the same observation, so each update is
     // refused as a collapsed ensemble although every sample is present.
-    let model = train_xy(dir.path(), &vec![vec![(0.5, 0.2); 40]; 4]);
+    train_xy(dir.path(), &vec![vec![(0.5, 0.2); 40]; 4]);
     let input = dir.path().join("in.csv");
     write_xy(&input, &reaches(1, 40)[0]);
     let out = tandem_in(
         dir.path(),
-        &[
-            "infer",
-            "--model",
-            model.to_str().unwrap(),
-            "--input",
-            "in.csv",
-        ],
+        &["infer", "--model", "model.tdm", "--input", "in.csv"],
     );
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let counts = status_counts(&stdout(&out));
@@ -179,12 +172,11 @@ fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
 #[test]
 fn infer_header_comes_from_the_model_and_an_input_without_samples_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
-    let model = train_xy(dir.path(), &reaches(5, 30));
-    let model = model.to_str().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
     write_xy(&dir.path().join("one.csv"), &reaches(1, 30)[0][..1]);
     let out = tandem_in(
         dir.path(),
-        &["infer", "--model", model, "--input", "one.csv"],
+        &["infer", "--model", "model.tdm", "--input", "one.csv"],
     );
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let text = stdout(&out);
@@ -201,7 +193,7 @@ fn infer_header_comes_from_the_model_and_an_input_without_samples_is_an_error() 
         &[
             "infer",
             "--model",
-            model,
+            "model.tdm",
             "--input",
             "header_only.csv",
             "--out",
@@ -248,18 +240,20 @@ fn eval_refuses_a_test_demo_without_samples_and_a_split_of_too_few_demos() {
 #[test]
 fn infer_warns_once_when_the_input_is_far_from_the_model_as_in_other_units() {
     let dir = tempfile::tempdir().unwrap();
-    let model = train_xy(dir.path(), &reaches(5, 40));
-    let model = model.to_str().unwrap();
+    train_xy(dir.path(), &reaches(5, 40));
     let metres = reaches(1, 40).remove(0);
     let millimetres: Vec<(f64, f64)> = metres.iter().map(|(x, y)| (x * 1e3, y * 1e3)).collect();
     write_xy(&dir.path().join("m.csv"), &metres);
     write_xy(&dir.path().join("mm.csv"), &millimetres);
-    let out = tandem_in(dir.path(), &["infer", "--model", model, "--input", "m.csv"]);
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", "model.tdm", "--input", "m.csv"],
+    );
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(stderr(&out), "");
     let out = tandem_in(
         dir.path(),
-        &["infer", "--model", model, "--input", "mm.csv"],
+        &["infer", "--model", "model.tdm", "--input", "mm.csv"],
     );
     assert_eq!(out.status.code(), Some(0));
     let err = stderr(&out);
@@ -267,4 +261,85 @@ fn infer_warns_once_when_the_input_is_far_from_the_model_as_in_other_units() {
     for needle in ["mm.csv", "median NIS", "units", "columns"] {
         assert!(err.contains(needle), "`{needle}` not in: {err}");
     }
+}
+
+/// Writes a `<f8` C-order `.npy` array of `rows`.
+fn write_npy(path: &Path, rows: &[Vec<f64>]) {
+    let cols = rows.first().map_or(0, Vec::len);
+    let mut header = format!(
+        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {cols}), }}",
+        rows.len()
+    );
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for v in rows.iter().flatten() {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, bytes).unwrap();
+}
+
+#[test]
+fn infer_reads_npy_demos_by_the_column_names_the_model_was_trained_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = format!("npy_columns = [\"t\", \"y\", \"x\"]\n{XY_CONFIG}");
+    std::fs::write(
+        dir.path().join("npy.toml"),
+        config.replace("\"xy\"", "\"npy\""),
+    )
+    .unwrap();
+    std::fs::create_dir_all(dir.path().join("npy")).unwrap();
+    for (i, demo) in reaches(5, 30).iter().enumerate() {
+        let rows: Vec<Vec<f64>> = demo
+            .iter()
+            .enumerate()
+            .map(|(k, (x, y))| vec![k as f64, *y, *x])
+            .collect();
+        write_npy(&dir.path().join(format!("npy/d{i}.npy")), &rows);
+    }
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "train", "--config", "npy.toml", "--demos", "npy", "--out", "npy.tdm",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", "npy.tdm", "--input", "npy/d1.npy"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(stdout(&out).lines().count(), 31);
+    let out = tandem_in(dir.path(), &["inspect", "npy.tdm"]);
+    assert!(
+        stdout(&out).contains("npy columns  t, y, x"),
+        "{}",
+        stdout(&out)
+    );
+
+    // A model trained on CSV demos keeps no npy column names: the error says so.
+    train_xy(dir.path(), &reaches(5, 30));
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", "model.tdm", "--input", "npy/d1.npy"],
+    );
+    assert_fails(
+        &out,
+        1,
+        &[
+            "d1.npy: 3 columns",
+            "model.tdm",
+            "no npy_columns",
+            "1 observed column (x)",
+        ],
+    );
+    assert!(
+        !stderr(&out).contains("the config's npy_columns names"),
+        "{}",
+        stderr(&out)
+    );
 }
