@@ -9,6 +9,36 @@ use crate::{
 use std::{fmt::Write as _, io::Write, path::Path};
 use tandem_core::{Real, Role};
 
+/// The config a `--config` argument names: a file, or the name of a built-in config when no
+/// file of that name exists or a folder has it (a folder is never a config).
+///
+/// # Errors
+/// As [`Config::load`]; [`Error::Config`] listing the built-in names for a path that is
+/// neither a file nor a built-in name.
+pub fn load_config(path: &Path) -> Result<Config> {
+    let built_in = crate::config::BUILT_IN
+        .iter()
+        .find(|(n, _)| Path::new(n) == path);
+    if path.is_dir() {
+        if let Some((name, _)) = built_in {
+            return Config::built_in(name);
+        }
+    }
+    if path.is_file() || built_in.is_some() {
+        return Config::load(path);
+    }
+    let names: Vec<&str> = crate::config::BUILT_IN.iter().map(|(n, _)| *n).collect();
+    let what = if path.is_dir() {
+        "a folder, not a config file"
+    } else {
+        "no such file"
+    };
+    Err(Error::Config {
+        path: path.to_path_buf(),
+        message: format!("{what}, nor a built-in config ({})", names.join(", ")),
+    })
+}
+
 /// `tandem train`: read, train, write atomically; returns the summary text.
 ///
 /// # Errors
@@ -291,9 +321,9 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
             format!("{:?}", space.role).to_lowercase(),
             space.dofs,
             space.basis.count,
-            space.basis.width.to_f64(),
-            space.basis.start.to_f64(),
-            space.basis.end.to_f64(),
+            shortest(space.basis.width),
+            shortest(space.basis.start),
+            shortest(space.basis.end),
             if space.basis.normalized { ", normalised" } else { "" }
         );
     }
@@ -326,11 +356,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         p.phase_velocity_min.to_f64(),
         p.phase_velocity_max.to_f64()
     );
-    let _ = writeln!(
-        s,
-        "gate         {}",
-        p.gate.map_or("off".into(), |g| format!("{}", g.to_f64()))
-    );
+    let _ = writeln!(s, "gate         {}", p.gate.map_or("off".into(), shortest));
     let _ = writeln!(s, "fusion       {:?}", p.fusion);
     let ram = (e * n + e * m + m * n) * T::BYTES;
     let _ = writeln!(
@@ -344,6 +370,16 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         file.bytes.len()
     );
     Ok(s)
+}
+
+/// `v` as the shortest text that reads back to it in its own scalar (`0.01` for an f32 `0.01`,
+/// not the f64 `0.009999999776482582` it widens to).
+fn shortest<T: Real>(v: T) -> String {
+    if T::BYTES == 4 {
+        (v.to_f64() as f32).to_string()
+    } else {
+        v.to_f64().to_string()
+    }
 }
 
 /// `tandem eval`: the split from folders, or a generated built-in dataset.

@@ -7,7 +7,7 @@ use std::{
     path::{Path, PathBuf},
     process::ExitCode,
 };
-use tandem_host::{cli, Config};
+use tandem_host::cli;
 
 /// Learn how a robot should respond to a person from demonstrations; run it live.
 #[derive(Parser, Debug)]
@@ -51,7 +51,8 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Also write the forecast of the rest of the trajectory at this sample (0-based) to
-        /// `<out>.forecast.csv` (or standard output after the outputs).
+        /// the --out file with its extension replaced by `.forecast.csv` (`--out pred.csv gives
+        /// pred.forecast.csv`), or to standard output after the outputs.
         #[arg(long)]
         forecast: Option<usize>,
     },
@@ -133,6 +134,8 @@ fn main() -> ExitCode {
     let args = Args::parse();
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that stopped reading (`| head`) is not a failure: stop quietly.
+        Err(err) if closed_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", tandem_host::error::report(&err));
             let usage = err
@@ -140,6 +143,18 @@ fn main() -> ExitCode {
                 .is_some_and(|e| matches!(e, tandem_host::Error::Usage(_)));
             ExitCode::from(if usage { 2 } else { 1 })
         }
+    }
+}
+
+/// Whether `err` is a write to a closed standard-output pipe.
+fn closed_pipe(err: &anyhow::Error) -> bool {
+    let broken = |e: &std::io::Error| e.kind() == std::io::ErrorKind::BrokenPipe;
+    match err.downcast_ref::<tandem_host::Error>() {
+        Some(tandem_host::Error::Io { path, source }) => {
+            path == Path::new("<stdout>") && broken(source)
+        }
+        Some(_) => false,
+        None => err.downcast_ref::<std::io::Error>().is_some_and(broken),
     }
 }
 
@@ -152,7 +167,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             demos,
             out: path,
         } => {
-            let config = Config::load(&config)?;
+            let config = cli::load_config(&config)?;
             let summary = cli::train(&config, &demos, &path)?;
             write!(out, "{summary}")?;
         }
@@ -167,8 +182,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         Command::Inspect { model } => {
-            let text =
-                cli::inspect(&model).with_context(|| format!("inspecting {}", model.display()))?;
+            let text = cli::inspect(&model)?;
             write!(out, "{text}")?;
         }
         Command::Eval {
@@ -180,7 +194,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             forecast,
             seed,
         } => {
-            let config = Config::load(&config)?;
+            let config = cli::load_config(&config)?;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
             write!(out, "{}", tandem_host::eval::table(&eval))?;
             if let Some(path) = json {
@@ -217,7 +231,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             ekf,
             json,
         } => {
-            let config = config.map(|c| Config::load(&c)).transpose()?;
+            let config = config.map(|c| cli::load_config(&c)).transpose()?;
             let steps = usize::try_from(steps)?;
             let f = cli::bench(
                 model.as_deref(),
@@ -246,6 +260,5 @@ fn run(args: Args) -> anyhow::Result<()> {
             write!(out, "{text}")?;
         }
     }
-    let _ = Path::new("");
     Ok(())
 }

@@ -102,6 +102,13 @@ fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) {
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
 
+/// Runs `tandem infer` on `model.tdm` in `dir` with `input` and `more` arguments.
+fn infer_xy(dir: &Path, input: &str, more: &[&str]) -> Output {
+    let mut args = vec!["infer", "--model", "model.tdm", "--input", input];
+    args.extend_from_slice(more);
+    tandem_in(dir, &args)
+}
+
 fn write_xy(path: &Path, rows: &[(f64, f64)]) {
     let mut text = String::from("x,y\n");
     for (x, y) in rows {
@@ -143,10 +150,7 @@ fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
     train_xy(dir.path(), &vec![vec![(0.5, 0.2); 40]; 4]);
     let input = dir.path().join("in.csv");
     write_xy(&input, &reaches(1, 40)[0]);
-    let out = tandem_in(
-        dir.path(),
-        &["infer", "--model", "model.tdm", "--input", "in.csv"],
-    );
+    let out = infer_xy(dir.path(), "in.csv", &[]);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let counts = status_counts(&stdout(&out));
     assert_eq!(counts.get("missing"), None, "{counts:?}");
@@ -174,10 +178,7 @@ fn infer_header_comes_from_the_model_and_an_input_without_samples_is_an_error() 
     let dir = tempfile::tempdir().unwrap();
     train_xy(dir.path(), &reaches(5, 30));
     write_xy(&dir.path().join("one.csv"), &reaches(1, 30)[0][..1]);
-    let out = tandem_in(
-        dir.path(),
-        &["infer", "--model", "model.tdm", "--input", "one.csv"],
-    );
+    let out = infer_xy(dir.path(), "one.csv", &[]);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let text = stdout(&out);
     let lines: Vec<&str> = text.lines().collect();
@@ -188,18 +189,7 @@ fn infer_header_comes_from_the_model_and_an_input_without_samples_is_an_error() 
     assert_eq!(lines[1].split(',').count(), lines[0].split(',').count());
 
     write_xy(&dir.path().join("header_only.csv"), &[]);
-    let out = tandem_in(
-        dir.path(),
-        &[
-            "infer",
-            "--model",
-            "model.tdm",
-            "--input",
-            "header_only.csv",
-            "--out",
-            "pred.csv",
-        ],
-    );
+    let out = infer_xy(dir.path(), "header_only.csv", &["--out", "pred.csv"]);
     assert_fails(&out, 1, &["header_only.csv: no samples"]);
     assert!(stdout(&out).is_empty());
     assert!(!dir.path().join("pred.csv").exists());
@@ -245,16 +235,10 @@ fn infer_warns_once_when_the_input_is_far_from_the_model_as_in_other_units() {
     let millimetres: Vec<(f64, f64)> = metres.iter().map(|(x, y)| (x * 1e3, y * 1e3)).collect();
     write_xy(&dir.path().join("m.csv"), &metres);
     write_xy(&dir.path().join("mm.csv"), &millimetres);
-    let out = tandem_in(
-        dir.path(),
-        &["infer", "--model", "model.tdm", "--input", "m.csv"],
-    );
+    let out = infer_xy(dir.path(), "m.csv", &[]);
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(stderr(&out), "");
-    let out = tandem_in(
-        dir.path(),
-        &["infer", "--model", "model.tdm", "--input", "mm.csv"],
-    );
+    let out = infer_xy(dir.path(), "mm.csv", &[]);
     assert_eq!(out.status.code(), Some(0));
     let err = stderr(&out);
     assert_eq!(err.matches("warning:").count(), 1, "{err}");
@@ -323,10 +307,7 @@ fn infer_reads_npy_demos_by_the_column_names_the_model_was_trained_with() {
 
     // A model trained on CSV demos keeps no npy column names: the error says so.
     train_xy(dir.path(), &reaches(5, 30));
-    let out = tandem_in(
-        dir.path(),
-        &["infer", "--model", "model.tdm", "--input", "npy/d1.npy"],
-    );
+    let out = infer_xy(dir.path(), "npy/d1.npy", &[]);
     assert_fails(
         &out,
         1,
@@ -342,4 +323,86 @@ fn infer_reads_npy_demos_by_the_column_names_the_model_was_trained_with() {
         "{}",
         stderr(&out)
     );
+}
+
+#[test]
+fn a_folder_named_like_a_built_in_config_does_not_hide_it_and_unknown_names_list_them() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(dir.path().join("ur5")).unwrap();
+    std::fs::create_dir_all(dir.path().join("empty")).unwrap();
+    let train = |config: &str| {
+        tandem_in(
+            dir.path(),
+            &[
+                "train", "--config", config, "--demos", "empty", "--out", "x.tdm",
+            ],
+        )
+    };
+    // The config loads (the built-in `ur5`); what fails is the empty demo folder.
+    assert_fails(&train("ur5"), 1, &["empty: no demo files"]);
+    let out = train("HANDOVER");
+    assert_fails(
+        &out,
+        1,
+        &[
+            "HANDOVER",
+            "ur5, iiwa, handwriting, handover, intprim-handwriting",
+        ],
+    );
+    let out = train("empty");
+    assert_fails(&out, 1, &["empty: a folder, not a config file", "built-in"]);
+}
+
+#[test]
+fn the_forecast_file_is_named_as_the_help_says() {
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    write_xy(&dir.path().join("in.csv"), &reaches(1, 30)[0]);
+    let out = infer_xy(
+        dir.path(),
+        "in.csv",
+        &["--out", "fc.csv", "--forecast", "10"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let forecast = std::fs::read_to_string(dir.path().join("fc.forecast.csv")).unwrap();
+    assert_eq!(forecast.lines().next(), Some("phase,forecast_y"));
+    assert_eq!(forecast.lines().count(), 1 + 19);
+    let help = stdout(&tandem(&["infer", "--help"]));
+    assert!(help.contains("pred.csv gives pred.forecast.csv"), "{help}");
+}
+
+#[test]
+fn inspect_names_the_file_once_and_prints_f32_scalars_as_f32() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tandem_in(dir.path(), &["inspect", "nothing.tdm"]);
+    assert_fails(&out, 1, &["nothing.tdm: No such file"]);
+    assert_eq!(
+        stderr(&out).matches("nothing.tdm").count(),
+        1,
+        "{}",
+        stderr(&out)
+    );
+    train_xy(dir.path(), &reaches(5, 30));
+    let out = tandem_in(dir.path(), &["inspect", "model.tdm"]);
+    let text = stdout(&out);
+    assert!(text.contains("(width 0.02, centres 0..1)"), "{text}");
+}
+
+#[test]
+fn a_closed_stdout_pipe_ends_the_command_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    // Far more output than a pipe holds, so that writing meets the closed pipe.
+    write_xy(&dir.path().join("long.csv"), &reaches(1, 20_000)[0]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["infer", "--model", "model.tdm", "--input", "long.csv"])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(stderr(&out), "");
+    assert_eq!(out.status.code(), Some(0));
 }
