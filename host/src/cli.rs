@@ -2,12 +2,42 @@
 
 use crate::{
     infer,
-    io::{read_demo, read_folder, write_atomic, Cells},
+    io::{read_demo, read_folder, read_npy, write_atomic, Cells},
     model::{HostFilter, Metadata, ModelFile},
-    Config, Error, Result,
+    Config, Demo, Error, Result,
 };
 use std::{fmt::Write as _, io::Write, path::Path};
 use tandem_core::{Real, Role};
+
+/// The config a `--config` argument names: a file, or the name of a built-in config when no
+/// file of that name exists or a folder has it (a folder is never a config).
+///
+/// # Errors
+/// As [`Config::load`]; [`Error::Config`] listing the built-in names for a path that is
+/// neither a file nor a built-in name.
+pub fn load_config(path: &Path) -> Result<Config> {
+    let built_in = crate::config::BUILT_IN
+        .iter()
+        .find(|(n, _)| Path::new(n) == path);
+    if path.is_dir() {
+        if let Some((name, _)) = built_in {
+            return Config::built_in(name);
+        }
+    }
+    if path.is_file() || built_in.is_some() {
+        return Config::load(path);
+    }
+    let names: Vec<&str> = crate::config::BUILT_IN.iter().map(|(n, _)| *n).collect();
+    let what = if path.is_dir() {
+        "a folder, not a config file"
+    } else {
+        "no such file"
+    };
+    Err(Error::Config {
+        path: path.to_path_buf(),
+        message: format!("{what}, nor a built-in config ({})", names.join(", ")),
+    })
+}
 
 /// `tandem train`: read, train, write atomically; returns the summary text.
 ///
@@ -62,7 +92,8 @@ fn progress(len: u64, what: &'static str) -> indicatif::ProgressBar {
     }
 }
 
-/// `tandem infer`.
+/// `tandem infer`; returns the warnings for standard error (an input whose median NIS is
+/// implausible for the model: [`infer::implausible_nis`]).
 ///
 /// # Errors
 /// Any reading or model error; [`Error::Metadata`] when the model carries no column names.
@@ -72,7 +103,7 @@ pub fn infer(
     out: Option<&Path>,
     forecast_at: Option<usize>,
     stdout: &mut dyn Write,
-) -> Result<()> {
+) -> Result<Vec<String>> {
     let file = ModelFile::read(model)?;
     if file.header.scalar == 8 {
         infer_in::<f64>(&file, model, input, out, forecast_at, stdout)
@@ -88,16 +119,25 @@ fn infer_in<T: Real>(
     out: Option<&Path>,
     forecast_at: Option<usize>,
     stdout: &mut dyn Write,
-) -> Result<()> {
+) -> Result<Vec<String>> {
     let meta = file.metadata.as_ref().ok_or_else(|| Error::Metadata {
         path: model.to_path_buf(),
         message: "no column names in this model file".into(),
     })?;
     let mut filter: HostFilter<T> = file.filter(model)?;
     let layout = filter.layout().clone();
+    meta.check(&layout).map_err(|message| Error::Metadata {
+        path: model.to_path_buf(),
+        message,
+    })?;
     let observed = meta.observed_columns(&layout);
-    let demo = read_demo(input, &observed, Cells::MayBeEmpty)?;
+    let demo = read_input(input, model, meta, &observed)?;
     let rows = infer::observed_rows(&demo, &observed, input)?;
+    if rows.is_empty() {
+        return Err(Error::NoSamples {
+            path: input.to_path_buf(),
+        });
+    }
     if let Some(k) = forecast_at {
         if k >= rows.len() {
             return Err(Error::Usage(format!(
@@ -106,32 +146,47 @@ fn infer_in<T: Real>(
             )));
         }
     }
-    let mut outputs = Vec::with_capacity(rows.len());
+    let shape = filter.estimate(tandem_core::Status::Missing, T::ZERO);
+    let mut steps = Vec::with_capacity(rows.len());
     let mut forecast_text = String::new();
     for (k, row) in rows.iter().enumerate() {
-        let step =
-            infer::run(&mut filter, std::slice::from_ref(row), input).map_err(|e| match e {
+        let step = infer::run_steps(&mut filter, std::slice::from_ref(row), input).map_err(
+            |e| match e {
                 Error::Step { path, source, .. } => Error::Step {
                     path,
                     row: k + 2,
                     source,
                 },
                 other => other,
-            })?;
-        outputs.extend(step);
+            },
+        )?;
+        steps.extend(step);
         if forecast_at == Some(k) {
             forecast_text = forecast_csv(
                 &filter,
                 meta,
-                outputs.last().map_or(0.0, |o| o.phase.to_f64()),
+                steps.last().map_or(0.0, |s| s.output.phase.to_f64()),
                 rows.len() - k - 1,
             );
         }
     }
+    let warnings = infer::implausible_nis(&steps, &rows)
+        .map(|median| {
+            format!(
+                "{}: median NIS {median:.3e} per observed value, over {} times what the model's \
+                 noise allows: are the input's units or columns those of the training demos \
+                 ({})? (mm for m, degrees for radians, another marker)",
+                input.display(),
+                infer::IMPLAUSIBLE_NIS_PER_DOF,
+                observed.join(", ")
+            )
+        })
+        .into_iter()
+        .collect();
     let task_cols = meta.columns_of(&layout, Role::Task);
     let joint_cols = meta.columns_of(&layout, Role::Joint);
     let mut buf = Vec::new();
-    infer::write_outputs(&mut buf, &outputs, &task_cols, &joint_cols)
+    infer::write_outputs(&mut buf, &shape, &steps, &task_cols, &joint_cols)
         .map_err(crate::error::io(input))?;
     match out {
         Some(path) => {
@@ -150,7 +205,46 @@ fn infer_in<T: Real>(
                 .map_err(crate::error::io("<stdout>"))?;
         }
     }
-    Ok(())
+    Ok(warnings)
+}
+
+/// The input of `tandem infer`: a CSV by its header; a `.npy` by the column names the model
+/// was trained with, or, for a model that keeps none, as an array of its observed columns.
+fn read_input(input: &Path, model: &Path, meta: &Metadata, observed: &[String]) -> Result<Demo> {
+    if input.extension().and_then(|e| e.to_str()) != Some("npy") {
+        return read_demo(input, observed, Cells::MayBeEmpty);
+    }
+    let names = if meta.npy_columns.is_empty() {
+        observed
+    } else {
+        &meta.npy_columns
+    };
+    read_npy(input, names).map_err(|e| match e {
+        // The reader's message speaks of a config; here the names come from the model.
+        Error::Npy { path, message } if message.contains("npy_columns") => {
+            let found = message.split(", but").next().unwrap_or_default();
+            let (n, list, s) = (
+                names.len(),
+                names.join(", "),
+                if names.len() == 1 { "" } else { "s" },
+            );
+            let message = if meta.npy_columns.is_empty() {
+                format!(
+                    "{found}, but model {} keeps no npy_columns (trained on CSV demos, or \
+                     before models kept them), so an array must hold just its {n} observed \
+                     column{s} ({list}): retrain with the config's npy_columns, or give a CSV",
+                    model.display()
+                )
+            } else {
+                format!(
+                    "{found}, but model {} was trained on arrays of {n} column{s} ({list})",
+                    model.display()
+                )
+            };
+            Error::Npy { path, message }
+        }
+        other => other,
+    })
 }
 
 /// The forecast of every non-observed space from `phase` to 1 over `count` samples, as CSV.
@@ -214,6 +308,9 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         file.bytes.len()
     );
     let _ = writeln!(s, "sizes        N = {n}, E = {e}, M = {m}");
+    if let Some(meta) = file.metadata.as_ref().filter(|m| !m.npy_columns.is_empty()) {
+        let _ = writeln!(s, "npy columns  {}", meta.npy_columns.join(", "));
+    }
     for (g, space) in p.layout.spaces.iter().enumerate() {
         let names = file.metadata.as_ref().and_then(|m| m.spaces.get(g));
         let label = names.map_or(format!("space {g}"), |n| n.name.clone());
@@ -224,9 +321,9 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
             format!("{:?}", space.role).to_lowercase(),
             space.dofs,
             space.basis.count,
-            space.basis.width.to_f64(),
-            space.basis.start.to_f64(),
-            space.basis.end.to_f64(),
+            shortest(space.basis.width),
+            shortest(space.basis.start),
+            shortest(space.basis.end),
             if space.basis.normalized { ", normalised" } else { "" }
         );
     }
@@ -259,11 +356,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         p.phase_velocity_min.to_f64(),
         p.phase_velocity_max.to_f64()
     );
-    let _ = writeln!(
-        s,
-        "gate         {}",
-        p.gate.map_or("off".into(), |g| format!("{}", g.to_f64()))
-    );
+    let _ = writeln!(s, "gate         {}", p.gate.map_or("off".into(), shortest));
     let _ = writeln!(s, "fusion       {:?}", p.fusion);
     let ram = (e * n + e * m + m * n) * T::BYTES;
     let _ = writeln!(
@@ -279,6 +372,16 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
     Ok(s)
 }
 
+/// `v` as the shortest text that reads back to it in its own scalar (`0.01` for an f32 `0.01`,
+/// not the f64 `0.009999999776482582` it widens to).
+fn shortest<T: Real>(v: T) -> String {
+    if T::BYTES == 4 {
+        (v.to_f64() as f32).to_string()
+    } else {
+        v.to_f64().to_string()
+    }
+}
+
 /// `tandem eval`: the split from folders, or a generated built-in dataset.
 ///
 /// # Errors
@@ -291,13 +394,24 @@ pub fn eval(
     seed: u64,
 ) -> Result<crate::eval::Evaluation> {
     let (name, train, test) = match (train_dir, test_dir) {
-        (Some(tr), Some(te)) => (
-            tr.display().to_string(),
-            read_folder(tr, &config.npy_columns)?,
-            read_folder(te, &config.npy_columns)?,
-        ),
+        (Some(tr), Some(te)) => {
+            let test = read_folder(te, &config.npy_columns)?;
+            crate::eval::require_samples(&test, Some(te))?;
+            (
+                tr.display().to_string(),
+                read_folder(tr, &config.npy_columns)?,
+                test,
+            )
+        }
         (Some(tr), None) => {
             let all = read_folder(tr, &config.npy_columns)?;
+            if all.len() < 5 {
+                return Err(Error::TooFewToSplit {
+                    path: tr.to_path_buf(),
+                    found: all.len(),
+                });
+            }
+            crate::eval::require_samples(&all, Some(tr))?;
             let (test, train): (Vec<_>, Vec<_>) =
                 all.into_iter().enumerate().partition(|(i, _)| i % 5 == 4);
             let strip =
@@ -335,12 +449,24 @@ pub fn eval(
     result
 }
 
+/// How many demos `tandem demo` generates: three quarters train and the rest are held out, and
+/// training needs two demos to spread an ensemble (one collapses it); beyond 1000 the run
+/// takes hours.
+pub const DEMO_SIZES: std::ops::RangeInclusive<u64> = 3..=1000;
+
 /// `tandem demo`: generate the UR5 dataset, evaluate, replay a held-out demo through the
 /// firmware loop, print the table, write the report.
 ///
 /// # Errors
-/// Any step's error.
+/// [`Error::Usage`] for a `demos` outside [`DEMO_SIZES`]; any step's error.
 pub fn demo(dir: &Path, demos: usize) -> Result<String> {
+    if !DEMO_SIZES.contains(&(demos as u64)) {
+        return Err(Error::Usage(format!(
+            "--demos {demos}: need {} to {}",
+            DEMO_SIZES.start(),
+            DEMO_SIZES.end()
+        )));
+    }
     let config = Config::built_in("ur5")?;
     let data = crate::datasets::generate_sized("ur5", crate::datasets::DEFAULT_SEED, demos)
         .map_err(|e| Error::Usage(e.to_string()))?;
@@ -388,19 +514,31 @@ pub struct BenchFigures {
     pub ekf_ratio: Option<f64>,
 }
 
+/// The most steps `tandem bench` times: their times are kept (8 bytes a step) for the median,
+/// and 10 million steps of the `iiwa` size take minutes.
+pub const MAX_BENCH_STEPS: u64 = 10_000_000;
+
 /// `tandem bench`: times the step of a model file (or of a config's model trained on its
 /// built-in dataset) on observations drawn from the model's own mean trajectory; with
 /// `ekf_steps` (a config only: the EKF needs the training covariance, which a model file does
 /// not keep), also the project's EKF on the same model and observations.
 ///
 /// # Errors
-/// Reading, training or usage errors.
+/// Reading, training or usage errors; [`Error::Usage`] for `steps` (or `ekf_steps`) of 0 or
+/// above [`MAX_BENCH_STEPS`].
 pub fn bench(
     model: Option<&Path>,
     config: Option<&Config>,
     steps: usize,
     ekf_steps: Option<usize>,
 ) -> Result<BenchFigures> {
+    for n in std::iter::once(steps).chain(ekf_steps) {
+        if n == 0 || n as u64 > MAX_BENCH_STEPS {
+            return Err(Error::Usage(format!(
+                "--steps {n}: need 1 to {MAX_BENCH_STEPS}"
+            )));
+        }
+    }
     if ekf_steps.is_some() && model.is_some() {
         return Err(Error::Usage(
             "--ekf needs --config: a model file does not keep the training covariance the EKF starts from".into(),

@@ -7,7 +7,7 @@ use std::{
     path::{Path, PathBuf},
     process::ExitCode,
 };
-use tandem_host::{cli, Config};
+use tandem_host::cli;
 
 /// Learn how a robot should respond to a person from demonstrations; run it live.
 #[derive(Parser, Debug)]
@@ -33,6 +33,13 @@ enum Command {
         out: PathBuf,
     },
     /// Stream a demo's observed columns through a model sample by sample, as the board would.
+    ///
+    /// One output row per sample; its `status` is `accepted` (every observed value used),
+    /// `partial` (some cells empty, the rest used), `missing` (no value: predict only),
+    /// `outlier` (gated: predict only), or, where the update was refused and the predict stands,
+    /// `collapsed` (every member predicts the same observation), `rejected` (the innovation
+    /// covariance is not positive definite) or `overflow` (the update would overflow the
+    /// state).
     Infer {
         /// Model file.
         #[arg(long)]
@@ -44,7 +51,8 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Also write the forecast of the rest of the trajectory at this sample (0-based) to
-        /// `<out>.forecast.csv` (or standard output after the outputs).
+        /// the --out file with its extension replaced by `.forecast.csv` (`--out pred.csv gives
+        /// pred.forecast.csv`), or to standard output after the outputs.
         #[arg(long)]
         forecast: Option<usize>,
     },
@@ -93,14 +101,14 @@ enum Command {
     /// Time the filter step of a model, to know before flashing whether it fits the loop.
     Bench {
         /// Model file.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "config")]
         model: Option<PathBuf>,
         /// Or a config naming a built-in dataset: train on it first.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Steps to time.
-        #[arg(long, default_value_t = 20_000)]
-        steps: usize,
+        /// Steps to time, at most 10000000 (the times are kept to take their median).
+        #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(1..=cli::MAX_BENCH_STEPS))]
+        steps: u64,
         /// Also time the project's EKF on the same model and observations (as many steps;
         /// with --config only).
         #[arg(long)]
@@ -115,9 +123,10 @@ enum Command {
         /// Report folder.
         #[arg(long, default_value = "tandem-report")]
         out: PathBuf,
-        /// Number of demos to generate (60 is the paper's size).
-        #[arg(long, default_value_t = 60)]
-        demos: usize,
+        /// Number of demos to generate, 3 to 1000 (60 is the paper's size): three quarters
+        /// train, the rest are held out, and training needs at least two.
+        #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(cli::DEMO_SIZES))]
+        demos: u64,
     },
 }
 
@@ -125,6 +134,8 @@ fn main() -> ExitCode {
     let args = Args::parse();
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that stopped reading (`| head`) is not a failure: stop quietly.
+        Err(err) if closed_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", tandem_host::error::report(&err));
             let usage = err
@@ -132,6 +143,18 @@ fn main() -> ExitCode {
                 .is_some_and(|e| matches!(e, tandem_host::Error::Usage(_)));
             ExitCode::from(if usage { 2 } else { 1 })
         }
+    }
+}
+
+/// Whether `err` is a write to a closed standard-output pipe.
+fn closed_pipe(err: &anyhow::Error) -> bool {
+    let broken = |e: &std::io::Error| e.kind() == std::io::ErrorKind::BrokenPipe;
+    match err.downcast_ref::<tandem_host::Error>() {
+        Some(tandem_host::Error::Io { path, source }) => {
+            path == Path::new("<stdout>") && broken(source)
+        }
+        Some(_) => false,
+        None => err.downcast_ref::<std::io::Error>().is_some_and(broken),
     }
 }
 
@@ -144,7 +167,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             demos,
             out: path,
         } => {
-            let config = Config::load(&config)?;
+            let config = cli::load_config(&config)?;
             let summary = cli::train(&config, &demos, &path)?;
             write!(out, "{summary}")?;
         }
@@ -154,11 +177,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             out: path,
             forecast,
         } => {
-            cli::infer(&model, &input, path.as_deref(), forecast, &mut out)?;
+            for warning in cli::infer(&model, &input, path.as_deref(), forecast, &mut out)? {
+                eprintln!("warning: {warning}");
+            }
         }
         Command::Inspect { model } => {
-            let text =
-                cli::inspect(&model).with_context(|| format!("inspecting {}", model.display()))?;
+            let text = cli::inspect(&model)?;
             write!(out, "{text}")?;
         }
         Command::Eval {
@@ -170,7 +194,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             forecast,
             seed,
         } => {
-            let config = Config::load(&config)?;
+            let config = cli::load_config(&config)?;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
             write!(out, "{}", tandem_host::eval::table(&eval))?;
             if let Some(path) = json {
@@ -207,7 +231,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             ekf,
             json,
         } => {
-            let config = config.map(|c| Config::load(&c)).transpose()?;
+            let config = config.map(|c| cli::load_config(&c)).transpose()?;
+            let steps = usize::try_from(steps)?;
             let f = cli::bench(
                 model.as_deref(),
                 config.as_ref(),
@@ -231,10 +256,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         Command::Demo { out: dir, demos } => {
-            let text = cli::demo(&dir, demos)?;
+            let text = cli::demo(&dir, usize::try_from(demos)?)?;
             write!(out, "{text}")?;
         }
     }
-    let _ = Path::new("");
     Ok(())
 }

@@ -37,6 +37,11 @@ pub struct Metadata {
     pub rate_hz: f64,
     /// Per space: name and columns.
     pub spaces: Vec<SpaceNames>,
+    /// The training config's `npy_columns`: the names of a `.npy` demo's columns, so that
+    /// `tandem infer` reads the arrays it was trained on. Absent from files written before it
+    /// was kept, and from those of configs without it (which keeps their bytes as they were).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub npy_columns: Vec<String>,
 }
 
 /// A space's names.
@@ -62,7 +67,33 @@ impl Metadata {
                     columns: s.columns.clone(),
                 })
                 .collect(),
+            npy_columns: config.npy_columns.clone(),
         }
+    }
+
+    /// Checks that the names fit `layout`: a name per space and a column per dof.
+    ///
+    /// # Errors
+    /// What does not fit, for [`Error::Metadata`].
+    pub fn check<T: Real>(&self, layout: &Layout<T>) -> Result<(), String> {
+        if self.spaces.len() != layout.spaces.len() {
+            return Err(format!(
+                "names {} spaces, the model has {}",
+                self.spaces.len(),
+                layout.spaces.len()
+            ));
+        }
+        for (g, (space, names)) in layout.spaces.iter().zip(&self.spaces).enumerate() {
+            if names.columns.len() != usize::from(space.dofs) {
+                return Err(format!(
+                    "space {g} (`{}`) names {} columns, the model's space has {} dofs",
+                    names.name,
+                    names.columns.len(),
+                    space.dofs
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Observed columns in state order, given the layout's roles.
@@ -240,5 +271,44 @@ impl ModelFile {
             vec![T::ZERO; m * n],
         );
         Filter::from_model(&self.bytes, buffers).map_err(model_err)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metadata_that_does_not_fit_the_layout_is_refused() {
+        let config = Config::built_in("handover").unwrap();
+        let mut meta = Metadata::of(&config);
+        let layout = crate::train::layout(&config);
+        assert_eq!(meta.check(&layout), Ok(()));
+        meta.spaces[1].columns.pop();
+        assert_eq!(
+            meta.check(&layout),
+            Err("space 1 (`baton`) names 2 columns, the model's space has 3 dofs".into())
+        );
+        meta.spaces.pop();
+        assert_eq!(
+            meta.check(&layout),
+            Err("names 2 spaces, the model has 3".into())
+        );
+    }
+
+    #[test]
+    fn metadata_without_npy_columns_still_reads_and_csv_models_write_none() {
+        let old = r#"{"name":"h","rate_hz":120.0,"spaces":[{"name":"a","columns":["x"]}]}"#;
+        let meta: Metadata = serde_json::from_str(old).unwrap();
+        assert!(meta.npy_columns.is_empty());
+        // The names of a CSV-trained model are the bytes they were before npy_columns.
+        assert_eq!(serde_json::to_string(&meta).unwrap(), old);
+        let with = Metadata {
+            npy_columns: vec!["x".into()],
+            ..meta
+        };
+        let text = serde_json::to_string(&with).unwrap();
+        assert!(text.ends_with(r#","npy_columns":["x"]}"#), "{text}");
+        assert_eq!(serde_json::from_str::<Metadata>(&text).unwrap(), with);
     }
 }

@@ -1,0 +1,408 @@
+//! The `tandem` binary as a user runs it: exit codes (0 success, 1 data or I/O, 2 usage), the
+//! messages of bad flags and bad input, and the files it writes.
+
+use std::{
+    path::Path,
+    process::{Command, Output},
+};
+
+/// Runs `tandem` with `args` in `dir`.
+fn tandem_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run tandem")
+}
+
+fn tandem(args: &[&str]) -> Output {
+    tandem_in(Path::new(env!("CARGO_MANIFEST_DIR")), args)
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Asserts that `out` exited with `code` and that its stderr holds every one of `needles`.
+fn assert_fails(out: &Output, code: i32, needles: &[&str]) {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(code), "stderr: {err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in stderr: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn numeric_flags_out_of_range_are_usage_errors_not_panics() {
+    for steps in ["0", "100000000000", "18446744073709551615"] {
+        let out = tandem(&["bench", "--model", "m.tdm", "--steps", steps]);
+        assert_fails(&out, 2, &["--steps", "1..=10000000"]);
+    }
+    for demos in ["0", "2", "1001", "18446744073709551615"] {
+        let out = tandem(&["demo", "--demos", demos, "--out", "unused"]);
+        assert_fails(&out, 2, &["--demos", "3..=1000"]);
+    }
+    let help = stdout(&tandem(&["bench", "--help"]));
+    assert!(help.contains("at most 10000000"), "{help}");
+    let help = stdout(&tandem(&["demo", "--help"]));
+    assert!(help.contains("3 to 1000"), "{help}");
+}
+
+#[test]
+fn bench_takes_a_model_or_a_config_not_both() {
+    let out = tandem(&["bench", "--model", "m.tdm", "--config", "ur5"]);
+    assert_fails(&out, 2, &["--model", "--config", "cannot be used with"]);
+}
+
+/// A config observing `x` with task space `y`, five basis functions each.
+const XY_CONFIG: &str = r#"name = "xy"
+rate_hz = 120
+
+[[space]]
+name = "hand"
+role = "observed"
+columns = ["x"]
+basis = 5
+width = 0.02
+
+[[space]]
+name = "tool"
+role = "task"
+columns = ["y"]
+basis = 5
+width = 0.02
+"#;
+
+/// Writes `xy.toml` and `demos/d{i}.csv` for each of `demos` (rows of `x,y`) into `dir` and
+/// trains `model.tdm` there.
+fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) {
+    std::fs::write(dir.join("xy.toml"), XY_CONFIG).unwrap();
+    let folder = dir.join("demos");
+    std::fs::create_dir_all(&folder).unwrap();
+    for (i, rows) in demos.iter().enumerate() {
+        write_xy(&folder.join(format!("d{i}.csv")), rows);
+    }
+    let out = tandem_in(
+        dir,
+        &[
+            "train",
+            "--config",
+            "xy.toml",
+            "--demos",
+            "demos",
+            "--out",
+            "model.tdm",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+}
+
+/// Runs `tandem infer` on `model.tdm` in `dir` with `input` and `more` arguments.
+fn infer_xy(dir: &Path, input: &str, more: &[&str]) -> Output {
+    let mut args = vec!["infer", "--model", "model.tdm", "--input", input];
+    args.extend_from_slice(more);
+    tandem_in(dir, &args)
+}
+
+fn write_xy(path: &Path, rows: &[(f64, f64)]) {
+    let mut text = String::from("x,y\n");
+    for (x, y) in rows {
+        text += &format!("{x},{y}\n");
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Demos of a reach: x from 0 to 1 scaled by `1 + i/10`, y following it.
+fn reaches(count: usize, len: usize) -> Vec<Vec<(f64, f64)>> {
+    (0..count)
+        .map(|i| {
+            let s = 1.0 + i as f64 / 10.0;
+            (0..len)
+                .map(|k| {
+                    let p = k as f64 / (len - 1) as f64;
+                    (s * p, s * (1.0 - p * p))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The status column of `tandem infer`'s CSV output, counted.
+fn status_counts(csv: &str) -> std::collections::BTreeMap<String, usize> {
+    let mut counts = std::collections::BTreeMap::new();
+    for line in csv.lines().skip(1) {
+        let status = line.split(',').nth(1).unwrap_or_default().to_string();
+        *counts.entry(status).or_insert(0) += 1;
+    }
+    counts
+}
+
+#[test]
+fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    // Identical constant demos: every member predicts the same observation, so each update is
+    // refused as a collapsed ensemble although every sample is present.
+    train_xy(dir.path(), &vec![vec![(0.5, 0.2); 40]; 4]);
+    let input = dir.path().join("in.csv");
+    write_xy(&input, &reaches(1, 40)[0]);
+    let out = infer_xy(dir.path(), "in.csv", &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let counts = status_counts(&stdout(&out));
+    assert_eq!(counts.get("missing"), None, "{counts:?}");
+    assert!(
+        counts.get("collapsed").copied().unwrap_or(0) > 0,
+        "{counts:?}"
+    );
+    assert_eq!(counts.values().sum::<usize>(), 40);
+    let help = stdout(&tandem(&["infer", "--help"]));
+    for status in [
+        "accepted",
+        "partial",
+        "missing",
+        "outlier",
+        "collapsed",
+        "rejected",
+        "overflow",
+    ] {
+        assert!(help.contains(status), "`{status}` not in help: {help}");
+    }
+}
+
+#[test]
+fn infer_header_comes_from_the_model_and_an_input_without_samples_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    write_xy(&dir.path().join("one.csv"), &reaches(1, 30)[0][..1]);
+    let out = infer_xy(dir.path(), "one.csv", &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines[0],
+        "sample,status,nis,phase,phase_var,phase_velocity,task_y,task_y_var"
+    );
+    assert_eq!(lines[1].split(',').count(), lines[0].split(',').count());
+
+    write_xy(&dir.path().join("header_only.csv"), &[]);
+    let out = infer_xy(dir.path(), "header_only.csv", &["--out", "pred.csv"]);
+    assert_fails(&out, 1, &["header_only.csv: no samples"]);
+    assert!(stdout(&out).is_empty());
+    assert!(!dir.path().join("pred.csv").exists());
+}
+
+/// Writes each of `demos` as `dir/NAME/d{i}.csv`.
+fn write_folder(dir: &Path, name: &str, demos: &[Vec<(f64, f64)>]) {
+    let folder = dir.join(name);
+    std::fs::create_dir_all(&folder).unwrap();
+    for (i, rows) in demos.iter().enumerate() {
+        write_xy(&folder.join(format!("d{i}.csv")), rows);
+    }
+}
+
+#[test]
+fn eval_refuses_a_test_demo_without_samples_and_a_split_of_too_few_demos() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(dir.path(), "train", &reaches(5, 30));
+    write_folder(dir.path(), "test", &[reaches(1, 30)[0].clone(), Vec::new()]);
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "eval", "--config", "xy.toml", "--train", "train", "--test", "test",
+        ],
+    );
+    assert_fails(&out, 1, &["d1", "no samples"]);
+    assert!(stdout(&out).is_empty());
+
+    write_folder(dir.path(), "four", &reaches(4, 30));
+    let out = tandem_in(
+        dir.path(),
+        &["eval", "--config", "xy.toml", "--train", "four"],
+    );
+    assert_fails(&out, 1, &["four: 4 demos", "at least 5", "--test"]);
+}
+
+#[test]
+fn infer_warns_once_when_the_input_is_far_from_the_model_as_in_other_units() {
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 40));
+    let metres = reaches(1, 40).remove(0);
+    let millimetres: Vec<(f64, f64)> = metres.iter().map(|(x, y)| (x * 1e3, y * 1e3)).collect();
+    write_xy(&dir.path().join("m.csv"), &metres);
+    write_xy(&dir.path().join("mm.csv"), &millimetres);
+    let out = infer_xy(dir.path(), "m.csv", &[]);
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(stderr(&out), "");
+    let out = infer_xy(dir.path(), "mm.csv", &[]);
+    assert_eq!(out.status.code(), Some(0));
+    let err = stderr(&out);
+    assert_eq!(err.matches("warning:").count(), 1, "{err}");
+    for needle in ["mm.csv", "median NIS", "units", "columns"] {
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+    }
+}
+
+/// Writes a `<f8` C-order `.npy` array of `rows`.
+fn write_npy(path: &Path, rows: &[Vec<f64>]) {
+    let cols = rows.first().map_or(0, Vec::len);
+    let mut header = format!(
+        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {cols}), }}",
+        rows.len()
+    );
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for v in rows.iter().flatten() {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, bytes).unwrap();
+}
+
+#[test]
+fn infer_reads_npy_demos_by_the_column_names_the_model_was_trained_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = format!("npy_columns = [\"t\", \"y\", \"x\"]\n{XY_CONFIG}");
+    std::fs::write(
+        dir.path().join("npy.toml"),
+        config.replace("\"xy\"", "\"npy\""),
+    )
+    .unwrap();
+    std::fs::create_dir_all(dir.path().join("npy")).unwrap();
+    for (i, demo) in reaches(5, 30).iter().enumerate() {
+        let rows: Vec<Vec<f64>> = demo
+            .iter()
+            .enumerate()
+            .map(|(k, (x, y))| vec![k as f64, *y, *x])
+            .collect();
+        write_npy(&dir.path().join(format!("npy/d{i}.npy")), &rows);
+    }
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "train", "--config", "npy.toml", "--demos", "npy", "--out", "npy.tdm",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", "npy.tdm", "--input", "npy/d1.npy"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(stdout(&out).lines().count(), 31);
+    let out = tandem_in(dir.path(), &["inspect", "npy.tdm"]);
+    assert!(
+        stdout(&out).contains("npy columns  t, y, x"),
+        "{}",
+        stdout(&out)
+    );
+
+    // A model trained on CSV demos keeps no npy column names: the error says so.
+    train_xy(dir.path(), &reaches(5, 30));
+    let out = infer_xy(dir.path(), "npy/d1.npy", &[]);
+    assert_fails(
+        &out,
+        1,
+        &[
+            "d1.npy: 3 columns",
+            "model.tdm",
+            "no npy_columns",
+            "1 observed column (x)",
+        ],
+    );
+    assert!(
+        !stderr(&out).contains("the config's npy_columns names"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn a_folder_named_like_a_built_in_config_does_not_hide_it_and_unknown_names_list_them() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(dir.path().join("ur5")).unwrap();
+    std::fs::create_dir_all(dir.path().join("empty")).unwrap();
+    let train = |config: &str| {
+        tandem_in(
+            dir.path(),
+            &[
+                "train", "--config", config, "--demos", "empty", "--out", "x.tdm",
+            ],
+        )
+    };
+    // The config loads (the built-in `ur5`); what fails is the empty demo folder.
+    assert_fails(&train("ur5"), 1, &["empty: no demo files"]);
+    let out = train("HANDOVER");
+    assert_fails(
+        &out,
+        1,
+        &[
+            "HANDOVER",
+            "ur5, iiwa, handwriting, handover, intprim-handwriting",
+        ],
+    );
+    let out = train("empty");
+    assert_fails(&out, 1, &["empty: a folder, not a config file", "built-in"]);
+}
+
+#[test]
+fn the_forecast_file_is_named_as_the_help_says() {
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    write_xy(&dir.path().join("in.csv"), &reaches(1, 30)[0]);
+    let out = infer_xy(
+        dir.path(),
+        "in.csv",
+        &["--out", "fc.csv", "--forecast", "10"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let forecast = std::fs::read_to_string(dir.path().join("fc.forecast.csv")).unwrap();
+    assert_eq!(forecast.lines().next(), Some("phase,forecast_y"));
+    assert_eq!(forecast.lines().count(), 1 + 19);
+    let help = stdout(&tandem(&["infer", "--help"]));
+    assert!(help.contains("pred.csv gives pred.forecast.csv"), "{help}");
+}
+
+#[test]
+fn inspect_names_the_file_once_and_prints_f32_scalars_as_f32() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tandem_in(dir.path(), &["inspect", "nothing.tdm"]);
+    assert_fails(&out, 1, &["nothing.tdm: No such file"]);
+    assert_eq!(
+        stderr(&out).matches("nothing.tdm").count(),
+        1,
+        "{}",
+        stderr(&out)
+    );
+    train_xy(dir.path(), &reaches(5, 30));
+    let out = tandem_in(dir.path(), &["inspect", "model.tdm"]);
+    let text = stdout(&out);
+    assert!(text.contains("(width 0.02, centres 0..1)"), "{text}");
+}
+
+#[test]
+fn a_closed_stdout_pipe_ends_the_command_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    // Far more output than a pipe holds, so that writing meets the closed pipe.
+    write_xy(&dir.path().join("long.csv"), &reaches(1, 20_000)[0]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["infer", "--model", "model.tdm", "--input", "long.csv"])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(stderr(&out), "");
+    assert_eq!(out.status.code(), Some(0));
+}
