@@ -50,10 +50,11 @@ except ImportError:  # the numpy columns are still worth having without it
 ROOT = Path(__file__).resolve().parent.parent
 
 # ---------------------------------------------------------------------------------------------
-# Sizes. These mirror configs/{ur5,iiwa,handwriting}.toml (handwriting's E is its number of
-# training demos, which the config leaves implicit). tandem reports the N, E, M of the model it
-# actually trained, and main() checks them against these, so a config change cannot silently
-# make the columns compare different filters.
+# Sizes: DESIGN.md §8's, the spaces of configs/{ur5,iiwa,handwriting}.toml with §8's ensemble
+# sizes, which tandem's bench is asked for with --ensemble (the shipped iiwa and handwriting
+# configs leave E at their number of training demos, 120 and 80). tandem reports the N, E, M of
+# the model it actually trained, and main() checks them against these, so a config change
+# cannot silently make the columns compare different filters.
 # ---------------------------------------------------------------------------------------------
 
 
@@ -76,9 +77,9 @@ class Size:
 SIZES = (
     Size("ur5", 45, (Space("observed", 3, 13, 0.01), Space("task", 3, 9, 0.01),
                      Space("joint", 6, 9, 0.04)), 2),
-    Size("iiwa", 120, (Space("observed", 3, 13, 0.01), Space("task", 6, 9, 0.01),
+    Size("iiwa", 140, (Space("observed", 3, 13, 0.01), Space("task", 6, 9, 0.01),
                        Space("joint", 7, 9, 0.04)), 2),
-    Size("handwriting", 80, (Space("observed", 1, 9, 0.01), Space("task", 1, 9, 0.01),
+    Size("handwriting", 100, (Space("observed", 1, 9, 0.01), Space("task", 1, 9, 0.01),
                              Space("joint", 1, 9, 0.04)), 2),
 )
 
@@ -476,12 +477,14 @@ def time_filterpy(problem, steps):
     return median_us(f.step, f.reset, problem.ys, steps)
 
 
-def time_tandem(name, steps):
-    """tandem's own median step, from `tandem bench` (trains on the built-in dataset first)."""
+def time_tandem(name, members, steps):
+    """tandem's own median step, from `tandem bench` (trains on the built-in dataset first, with
+    E = `members`)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / f"{name}.json"
         cmd = ["cargo", "run", "--release", "-q", "-p", "tandem-host", "--", "bench",
-               "--config", name, "--steps", str(steps), "--json", str(out)]
+               "--config", name, "--ensemble", str(members), "--steps", str(steps),
+               "--json", str(out)]
         proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
         if proc.returncode != 0:
             raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
@@ -529,7 +532,7 @@ def main():
             self_check(problem)
         row = {"size": size, "n": lay.n, "e": lay.e, "m": lay.m}
         if not args.no_tandem:
-            t = time_tandem(size.name, args.tandem_steps)
+            t = time_tandem(size.name, size.members, args.tandem_steps)
             row["tandem"] = t["step_us"]
             theirs = (t["n"], t["e"], t["m"])
             if theirs != (lay.n, lay.e, lay.m):

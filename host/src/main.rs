@@ -113,6 +113,11 @@ enum Command {
         /// with --config only).
         #[arg(long)]
         ekf: bool,
+        /// With --config: train with this ensemble size E in place of the config's, e.g. the
+        /// DESIGN.md reference sizes (`iiwa` 140, `handwriting` 100; the shipped configs keep
+        /// E at the number of training demos, 120 and 80).
+        #[arg(long, requires = "config", conflicts_with = "model", value_parser = clap::value_parser!(u16).range(2..))]
+        ensemble: Option<u16>,
         /// Also write the figures as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -229,9 +234,13 @@ fn run(args: Args) -> anyhow::Result<()> {
             config,
             steps,
             ekf,
+            ensemble,
             json,
         } => {
-            let config = config.map(|c| cli::load_config(&c)).transpose()?;
+            let mut config = config.map(|c| cli::load_config(&c)).transpose()?;
+            if let (Some(config), Some(e)) = (config.as_mut(), ensemble) {
+                config.ensemble = Some(usize::from(e));
+            }
             let steps = usize::try_from(steps)?;
             let f = cli::bench(
                 model.as_deref(),

@@ -406,3 +406,32 @@ fn a_closed_stdout_pipe_ends_the_command_quietly() {
     assert_eq!(stderr(&out), "");
     assert_eq!(out.status.code(), Some(0));
 }
+
+#[test]
+fn bench_ensemble_trains_the_config_at_that_size() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let json = dir.path().join("bench.json");
+    let out = tandem(&[
+        "bench",
+        "--config",
+        "handwriting",
+        "--ensemble",
+        "100",
+        "--steps",
+        "50",
+        "--json",
+        json.to_str().expect("utf-8 path"),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "stderr: {}", stderr(&out));
+    assert!(stdout(&out).contains("E = 100,"), "{}", stdout(&out));
+    let figures: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json).expect("json written")).expect("json");
+    assert_eq!(figures["e"], 100);
+    for bad in [
+        &["bench", "--model", "m.tdm", "--ensemble", "100"][..],
+        &["bench", "--ensemble", "100"],
+        &["bench", "--config", "ur5", "--ensemble", "1"],
+    ] {
+        assert_fails(&tandem(bad), 2, &["--ensemble"]);
+    }
+}
