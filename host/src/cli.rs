@@ -2,7 +2,7 @@
 
 use crate::{
     infer,
-    io::{read_demo, read_folder, read_npy, write_atomic, Cells},
+    io::{read_demo, read_folder, write_atomic, Cells},
     model::{HostFilter, Metadata, ModelFile},
     Config, Demo, Error, Result,
 };
@@ -44,7 +44,7 @@ pub fn load_config(path: &Path) -> Result<Config> {
 /// # Errors
 /// Any reading, training or writing error.
 pub fn train(config: &Config, demos_dir: &Path, out: &Path) -> Result<String> {
-    let demos = read_folder(demos_dir, &config.npy_columns)?;
+    let demos = read_folder(demos_dir, &config.npy_columns, &config.all_columns())?;
     let bar = progress(demos.len() as u64, "fitting");
     let model = crate::train::train(&demos, config)?;
     bar.finish_and_clear();
@@ -208,18 +208,16 @@ fn infer_in<T: Real>(
     Ok(warnings)
 }
 
-/// The input of `tandem infer`: a CSV by its header; a `.npy` by the column names the model
-/// was trained with, or, for a model that keeps none, as an array of its observed columns.
+/// The observed columns of the input of `tandem infer`: a CSV's by its header (other columns
+/// are not read); a `.npy`'s by the column names the model was trained with, or, for a model
+/// that keeps none, as an array of its observed columns.
 fn read_input(input: &Path, model: &Path, meta: &Metadata, observed: &[String]) -> Result<Demo> {
-    if input.extension().and_then(|e| e.to_str()) != Some("npy") {
-        return read_demo(input, observed, Cells::MayBeEmpty);
-    }
     let names = if meta.npy_columns.is_empty() {
         observed
     } else {
         &meta.npy_columns
     };
-    read_npy(input, names).map_err(|e| match e {
+    read_demo(input, names, Cells::MayBeEmpty, observed).map_err(|e| match e {
         // The reader's message speaks of a config; here the names come from the model.
         Error::Npy { path, message } if message.contains("npy_columns") => {
             let found = message.split(", but").next().unwrap_or_default();
@@ -393,18 +391,16 @@ pub fn eval(
     forecast: bool,
     seed: u64,
 ) -> Result<crate::eval::Evaluation> {
+    let columns = config.all_columns();
+    let read = |dir: &Path| read_folder(dir, &config.npy_columns, &columns);
     let (name, train, test) = match (train_dir, test_dir) {
         (Some(tr), Some(te)) => {
-            let test = read_folder(te, &config.npy_columns)?;
+            let test = read(te)?;
             crate::eval::require_samples(&test, Some(te))?;
-            (
-                tr.display().to_string(),
-                read_folder(tr, &config.npy_columns)?,
-                test,
-            )
+            (tr.display().to_string(), read(tr)?, test)
         }
         (Some(tr), None) => {
-            let all = read_folder(tr, &config.npy_columns)?;
+            let all = read(tr)?;
             if all.len() < 5 {
                 return Err(Error::TooFewToSplit {
                     path: tr.to_path_buf(),

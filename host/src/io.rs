@@ -15,7 +15,8 @@ pub enum Cells {
     MayBeEmpty,
 }
 
-/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, every named column.
+/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, keeping only the
+/// columns `wanted` (as [`read_demo`]; `.npy` columns are named by `npy_columns`).
 ///
 /// Extensions match in any case (`demo_001.CSV`); hidden files, whose names start with `.`
 /// (macOS's `._demo_001.csv`, editors' lock files), are not demos and are skipped.
@@ -23,24 +24,7 @@ pub enum Cells {
 /// # Errors
 /// [`Error::EmptyFolder`] when there are none; [`Error::SameDemo`] for two files of one name
 /// (`demo_003.csv` and `demo_003.npy`); otherwise as [`read_demo`].
-pub fn read_folder(dir: &Path, npy_columns: &[String]) -> Result<Vec<Demo>> {
-    folder(dir, npy_columns, None)
-}
-
-/// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, keeping only the
-/// columns `wanted` (as [`read_demo_columns`]). Files are found as by [`read_folder`].
-///
-/// # Errors
-/// As [`read_folder`], and as [`read_demo_columns`].
-pub fn read_folder_columns(
-    dir: &Path,
-    npy_columns: &[String],
-    wanted: &[String],
-) -> Result<Vec<Demo>> {
-    folder(dir, npy_columns, Some(wanted))
-}
-
-fn folder(dir: &Path, npy_columns: &[String], wanted: Option<&[String]>) -> Result<Vec<Demo>> {
+pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Result<Vec<Demo>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io(dir))?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
@@ -69,7 +53,7 @@ fn folder(dir: &Path, npy_columns: &[String], wanted: Option<&[String]>) -> Resu
     }
     paths
         .iter()
-        .map(|p| demo(p, npy_columns, Cells::Required, wanted))
+        .map(|p| read_demo(p, npy_columns, Cells::Required, wanted))
         .collect()
 }
 
@@ -79,41 +63,25 @@ fn has_extension(path: &Path, ext: &str) -> bool {
         .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case(ext))
 }
 
-/// Reads one demo file (`.npy` by extension, in any case; CSV otherwise), every named column.
+/// Reads one demo file (`.npy` by extension, in any case; CSV otherwise), keeping only the
+/// columns `wanted`, in the file's order. The cells of other columns are not read (a log's
+/// timestamps or notes may be text), but every row must still have as many cells as the
+/// header.
 ///
 /// # Errors
 /// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice),
-/// [`Error::Value`] (a cell that is not a finite number, naming row and column) or
-/// [`Error::Npy`].
-pub fn read_demo(path: &Path, npy_columns: &[String], cells: Cells) -> Result<Demo> {
-    demo(path, npy_columns, cells, None)
-}
-
-/// Reads one demo file (`.npy` by extension, CSV otherwise), keeping only the columns `wanted`,
-/// in the file's order. The cells of other columns are not read (a log's timestamps or notes
-/// may be text), but every row must still have as many cells as the header.
-///
-/// # Errors
-/// As [`read_demo`]; [`Error::MissingColumn`] naming the file when it lacks a wanted column.
-pub fn read_demo_columns(
+/// [`Error::Value`] (a cell that is not a finite number, naming row and column),
+/// [`Error::Npy`], or [`Error::MissingColumn`] naming the file when it lacks a wanted column.
+pub fn read_demo(
     path: &Path,
     npy_columns: &[String],
     cells: Cells,
     wanted: &[String],
 ) -> Result<Demo> {
-    demo(path, npy_columns, cells, Some(wanted))
-}
-
-fn demo(
-    path: &Path,
-    npy_columns: &[String],
-    cells: Cells,
-    wanted: Option<&[String]>,
-) -> Result<Demo> {
     if has_extension(path, "npy") {
-        npy(path, npy_columns, wanted)
+        npy(path, npy_columns, Some(wanted))
     } else {
-        csv(path, cells, wanted)
+        csv(path, cells, Some(wanted))
     }
 }
 
@@ -151,22 +119,14 @@ fn kept(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Ve
         .collect())
 }
 
-/// Reads a CSV demo: a header row of column names, then one row of numbers per sample. Blank
-/// lines are skipped; the rows errors name are file lines (the header is line 1). A column
-/// without a name (as a trailing comma on every line makes) is not read.
+/// Reads a CSV demo, every named column: a header row of column names, then one row of numbers
+/// per sample. Blank lines are skipped; the rows errors name are file lines (the header is line
+/// 1). A column without a name (as a trailing comma on every line makes) is not read.
 ///
 /// # Errors
 /// As [`read_demo`].
 pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
     csv(path, cells, None)
-}
-
-/// Reads the columns `wanted` of a CSV demo, as [`read_demo_columns`].
-///
-/// # Errors
-/// As [`read_demo_columns`].
-pub fn read_csv_columns(path: &Path, cells: Cells, wanted: &[String]) -> Result<Demo> {
-    csv(path, cells, Some(wanted))
 }
 
 fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
@@ -542,26 +502,26 @@ mod tests {
         let xy = names(&["y", "x"]);
         let p = file(dir.path(), "a.csv", "t,x,notes,y\n12:00,1,ok,2\n,3,,4\n");
         for cells in [Cells::Required, Cells::MayBeEmpty] {
-            let d = read_csv_columns(&p, cells, &xy).unwrap();
+            let d = read_demo(&p, &[], cells, &xy).unwrap();
             assert_eq!(d.columns, names(&["x", "y"]));
             assert_eq!(d.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
         }
         // The wanted cells are still checked, and the rows still counted.
         let p = file(dir.path(), "b.csv", "x,notes,y\n1,ok,2\n3,ok,abc\n");
-        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        let e = read_demo(&p, &[], Cells::Required, &xy).unwrap_err();
         assert!(e.to_string().contains("row 3, column `y`"), "{e}");
         let p = file(dir.path(), "c.csv", "x,notes,y\n1,ok,2\n3,4\n");
-        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        let e = read_demo(&p, &[], Cells::Required, &xy).unwrap_err();
         assert!(e.to_string().contains("row 3: 2 fields"), "{e}");
         // A wanted column the file lacks is named with the file.
         let p = file(dir.path(), "d.csv", "x,notes\n1,ok\n");
-        let e = read_csv_columns(&p, Cells::Required, &xy).unwrap_err();
+        let e = read_demo(&p, &[], Cells::Required, &xy).unwrap_err();
         assert!(
             matches!(&e, Error::MissingColumn { path, column, .. } if path == &p && column == "y"),
             "{e}"
         );
         // As a folder: b.csv's `abc` is in a column not wanted; c.csv is still ragged.
-        let e = read_folder_columns(dir.path(), &[], &names(&["x"]))
+        let e = read_folder(dir.path(), &[], &names(&["x"]))
             .unwrap_err()
             .to_string();
         assert!(e.contains("c.csv: row 3: 2 fields"), "{e}");
@@ -574,7 +534,7 @@ mod tests {
         let all = read_csv(&p, Cells::Required).unwrap();
         assert_eq!(all.columns, names(&["x", "y"]));
         assert_eq!(all.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
-        let d = read_csv_columns(&p, Cells::Required, &names(&["x", "y"])).unwrap();
+        let d = read_demo(&p, &[], Cells::Required, &names(&["x", "y"])).unwrap();
         assert_eq!(d, all);
         // On the data rows only, it is a ragged row.
         let p = file(dir.path(), "b.csv", "x,y\n1,2,\n");
@@ -590,10 +550,10 @@ mod tests {
         let cols = names(&["a", "b"]);
         let e = read_npy(&p, &cols).unwrap_err().to_string();
         assert!(e.contains("row 1, column `b`"), "{e}");
-        let d = read_demo_columns(&p, &cols, Cells::Required, &names(&["a"])).unwrap();
+        let d = read_demo(&p, &cols, Cells::Required, &names(&["a"])).unwrap();
         assert_eq!(d.columns, names(&["a"]));
         assert_eq!(d.samples, vec![vec![1.0], vec![3.0]]);
-        let e = read_demo_columns(&p, &cols, Cells::Required, &names(&["c"])).unwrap_err();
+        let e = read_demo(&p, &cols, Cells::Required, &names(&["c"])).unwrap_err();
         assert!(matches!(e, Error::MissingColumn { .. }), "{e}");
     }
 
@@ -625,7 +585,7 @@ mod tests {
         file(dir.path(), "._a.CSV", "\u{0}\u{5}");
         file(dir.path(), ".c.csv", "not,a\ndemo\n");
         file(dir.path(), "notes.txt", "x\n");
-        let demos = read_folder(dir.path(), &cols).unwrap();
+        let demos = read_folder(dir.path(), &cols, &cols).unwrap();
         let got: Vec<(&str, &[Vec<f64>])> = demos
             .iter()
             .map(|d| (d.name.as_str(), d.samples.as_slice()))
@@ -634,7 +594,7 @@ mod tests {
             got,
             [("a", &[vec![1.0, 2.0]][..]), ("b", &[vec![3.0, 4.0]][..])]
         );
-        let d = read_demo(&dir.path().join("b.Npy"), &cols, Cells::Required).unwrap();
+        let d = read_demo(&dir.path().join("b.Npy"), &cols, Cells::Required, &cols).unwrap();
         assert_eq!(d.samples, vec![vec![3.0, 4.0]]);
     }
 
@@ -645,7 +605,9 @@ mod tests {
         file(dir.path(), "demo_004.csv", "x,y\n1,2\n");
         let cols = names(&["x", "y"]);
         std::fs::write(dir.path().join("demo_003.npy"), npy_f8(1, 2, &[3.0, 4.0])).unwrap();
-        let e = read_folder(dir.path(), &cols).unwrap_err().to_string();
+        let e = read_folder(dir.path(), &cols, &cols)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("demo_003.csv") && e.contains("demo_003.npy") && e.contains("`demo_003`"),
             "{e}"
@@ -656,7 +618,7 @@ mod tests {
     fn empty_folder_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
         assert!(matches!(
-            read_folder(dir.path(), &[]),
+            read_folder(dir.path(), &[], &[]),
             Err(Error::EmptyFolder { .. })
         ));
     }

@@ -81,11 +81,16 @@ width = 0.02
 /// Writes `xy.toml` and `demos/d{i}.csv` for each of `demos` (rows of `x,y`) into `dir` and
 /// trains `model.tdm` there.
 fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) {
+    train_xy_written(dir, demos, write_xy);
+}
+
+/// As [`train_xy`], with each demo written by `write`.
+fn train_xy_written(dir: &Path, demos: &[Vec<(f64, f64)>], write: fn(&Path, &[(f64, f64)])) {
     std::fs::write(dir.join("xy.toml"), XY_CONFIG).unwrap();
     let folder = dir.join("demos");
     std::fs::create_dir_all(&folder).unwrap();
     for (i, rows) in demos.iter().enumerate() {
-        write_xy(&folder.join(format!("d{i}.csv")), rows);
+        write(&folder.join(format!("d{i}.csv")), rows);
     }
     let out = tandem_in(
         dir,
@@ -434,4 +439,43 @@ fn bench_ensemble_trains_the_config_at_that_size() {
     ] {
         assert_fails(&tandem(bad), 2, &["--ensemble"]);
     }
+}
+
+/// Writes `rows` as a log would: a text `timestamp` first and a text `notes` column between
+/// `x` and `y`.
+fn write_logged_xy(path: &Path, rows: &[(f64, f64)]) {
+    let mut text = String::from("timestamp,x,notes,y\n");
+    for (k, (x, y)) in rows.iter().enumerate() {
+        text += &format!("12:00:{:06.3},{x},take {k}: ok,{y}\n", k as f64 / 120.0);
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn train_and_infer_read_only_the_configs_columns_so_text_in_others_is_no_error() {
+    let plain = tempfile::tempdir().unwrap();
+    train_xy(plain.path(), &reaches(5, 30));
+    write_xy(&plain.path().join("in.csv"), &reaches(1, 30)[0]);
+    let expected = infer_xy(plain.path(), "in.csv", &[]);
+    assert_eq!(expected.status.code(), Some(0), "{}", stderr(&expected));
+
+    let dir = tempfile::tempdir().unwrap();
+    train_xy_written(dir.path(), &reaches(5, 30), write_logged_xy);
+    assert_eq!(
+        std::fs::read(dir.path().join("model.tdm")).unwrap(),
+        std::fs::read(plain.path().join("model.tdm")).unwrap(),
+        "the model differs from one trained without the text columns"
+    );
+    write_logged_xy(&dir.path().join("in.csv"), &reaches(1, 30)[0]);
+    let out = infer_xy(dir.path(), "in.csv", &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(stdout(&out), stdout(&expected));
+
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "eval", "--config", "xy.toml", "--train", "demos", "--test", "demos",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }

@@ -67,6 +67,7 @@ fn weights_beyond_the_range_from_values_within_it_are_refused() {
     let mut demos = read_folder(
         &shared_data().join("intprim-handwriting/heldout/train"),
         &config.npy_columns,
+        &config.all_columns(),
     )
     .unwrap();
     tandem_host::train(&demos, &config).unwrap();

@@ -53,7 +53,7 @@ fn handover_train_then_infer_beats_the_training_mean() {
     let summary = cli::train(&config, &train_dir, &model_path).unwrap();
     assert!(summary.contains("N = 132"), "{summary}");
 
-    let demos = read_folder(&train_dir, &[]).unwrap();
+    let demos = read_folder(&train_dir, &config.npy_columns, &config.all_columns()).unwrap();
     let model = train(&demos, &config).unwrap();
     let mean = tandem_host::eval::mean_trajectory(&model, 801).task;
 
