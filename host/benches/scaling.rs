@@ -103,11 +103,7 @@ fn demos(columns: &[String], seed: u64) -> Vec<Demo> {
                         .collect()
                 })
                 .collect();
-            Demo {
-                name: format!("scaling-{i}"),
-                columns: columns.to_vec(),
-                samples,
-            }
+            Demo::new(format!("scaling-{i}"), columns.to_vec(), samples)
         })
         .collect()
 }

@@ -154,7 +154,7 @@ fn infer_in<T: Real>(
             |e| match e {
                 Error::Step { path, source, .. } => Error::Step {
                     path,
-                    row: k + 2,
+                    at: demo.sample_at(k),
                     source,
                 },
                 other => other,
@@ -396,7 +396,7 @@ pub fn eval(
     let (name, train, test) = match (train_dir, test_dir) {
         (Some(tr), Some(te)) => {
             let test = read(te)?;
-            crate::eval::require_samples(&test, Some(te))?;
+            crate::eval::require_samples(&test)?;
             (tr.display().to_string(), read(tr)?, test)
         }
         (Some(tr), None) => {
@@ -407,7 +407,7 @@ pub fn eval(
                     found: all.len(),
                 });
             }
-            crate::eval::require_samples(&all, Some(tr))?;
+            crate::eval::require_samples(&all)?;
             let (test, train): (Vec<_>, Vec<_>) =
                 all.into_iter().enumerate().partition(|(i, _)| i % 5 == 4);
             let strip =

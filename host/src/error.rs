@@ -79,10 +79,10 @@ pub enum Error {
     #[error("no test demos")]
     NoTestDemos,
     /// A demo has too few samples for the basis.
-    #[error("{name}: {samples} samples, but space `{space}` has {basis} basis functions (a demo needs at least as many samples as the largest basis)")]
+    #[error("{demo}: {samples} samples, but space `{space}` has {basis} basis functions (a demo needs at least as many samples as the largest basis)")]
     TooShort {
-        /// Demo name.
-        name: String,
+        /// The demo: its file, or the name of a generated demo ([`crate::Demo::origin`]).
+        demo: String,
         /// Its samples.
         samples: usize,
         /// The space with the most basis functions.
@@ -124,23 +124,23 @@ pub enum Error {
     },
     /// A demo's values, or the weights or LMO terms fitted to them, lie beyond what the model's
     /// scalar holds (`Real::LIMIT`): the model could not be loaded.
-    #[error("{name}: {message}")]
+    #[error("{demo}: {message}")]
     Range {
-        /// Demo name.
-        name: String,
-        /// Which column and sample, the value and the limit.
+        /// The demo: its file, or the name of a generated demo ([`crate::Demo::origin`]).
+        demo: String,
+        /// Which column and sample (its file line for a CSV), the value and the limit.
         message: String,
     },
     /// Training failed numerically.
     #[error("training: {0}")]
     Training(String),
     /// The filter reported an error during inference.
-    #[error("{path}: row {row}: {source}")]
+    #[error("{path}: {at}: {source}")]
     Step {
         /// The input file.
         path: PathBuf,
-        /// 1-based line number of the sample.
-        row: usize,
+        /// Where the sample is: `row L` for its line in a CSV file, else `sample K` (from 1).
+        at: String,
         /// What the filter said.
         source: tandem_core::Error,
     },

@@ -7,11 +7,7 @@ use crate::{
     Config, Demo, Error, HostFilter, Model, Result,
 };
 use serde::Serialize;
-use std::{
-    collections::BTreeMap,
-    path::{Path, PathBuf},
-    time::Instant,
-};
+use std::{collections::BTreeMap, time::Instant};
 use tandem_core::{Real, Role};
 
 /// One method's figures; `None` where a metric does not apply.
@@ -294,11 +290,11 @@ fn run_filter<T: Real>(
 /// Checks that every demo has a sample: a test demo without one would give no figure at all.
 ///
 /// # Errors
-/// [`Error::NoSamples`] for the first that has none, named `dir/NAME` when `dir` is given.
-pub fn require_samples(demos: &[Demo], dir: Option<&Path>) -> Result<()> {
+/// [`Error::NoSamples`] for the first that has none, naming its file ([`Demo::origin`]).
+pub fn require_samples(demos: &[Demo]) -> Result<()> {
     match demos.iter().find(|d| d.is_empty()) {
         Some(d) => Err(Error::NoSamples {
-            path: dir.map_or_else(|| PathBuf::from(&d.name), |dir| dir.join(&d.name)),
+            path: d.origin().into(),
         }),
         None => Ok(()),
     }
@@ -323,7 +319,7 @@ pub fn evaluate(
     if test_demos.is_empty() {
         return Err(Error::NoTestDemos);
     }
-    require_samples(test_demos, None)?;
+    require_samples(test_demos)?;
     let streams: Vec<Streams> = test_demos
         .iter()
         .map(|d| streams(d, config))

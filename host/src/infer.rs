@@ -122,7 +122,7 @@ pub fn run_steps<T: Real>(
             ) => {
                 return Err(Error::Step {
                     path: path.to_path_buf(),
-                    row: k + 2,
+                    at: format!("sample {}", k + 1),
                     source,
                 });
             }

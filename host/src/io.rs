@@ -159,7 +159,7 @@ fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
         }
     }
     let keep = kept(path, &columns, wanted)?;
-    let mut samples = Vec::new();
+    let (mut samples, mut lines) = (Vec::new(), Vec::new());
     let mut record = csv::StringRecord::new();
     loop {
         let before = reader.position().clone();
@@ -184,11 +184,14 @@ fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
             .map(|&c| parse_cell(&record[c], cells, path, line, &columns[c]))
             .collect::<Result<Vec<f64>>>()?;
         samples.push(row);
+        lines.push(line);
     }
     Ok(Demo {
         name: demo_name(path),
+        path: Some(path.to_path_buf()),
         columns: keep.iter().map(|&c| columns[c].clone()).collect(),
         samples,
+        lines,
     })
 }
 
@@ -342,8 +345,10 @@ fn npy(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Dem
     }
     Ok(Demo {
         name: demo_name(path),
+        path: Some(path.to_path_buf()),
         columns: keep.iter().map(|&c| columns[c].clone()).collect(),
         samples,
+        lines: Vec::new(),
     })
 }
 

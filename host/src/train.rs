@@ -24,7 +24,7 @@ pub(crate) fn columns(demo: &Demo, config: &Config) -> Result<Columns> {
                 .iter()
                 .map(|c| {
                     demo.column(c).ok_or_else(|| Error::MissingColumn {
-                        path: demo.name.clone().into(),
+                        path: demo.origin().into(),
                         column: c.clone(),
                         available: demo.columns.join(", "),
                     })
@@ -181,11 +181,6 @@ fn sci(v: f64) -> String {
     }
 }
 
-/// Where sample `k` (from 0) of a demo is: `.npy` rows count from 1, CSV lines from the header.
-fn sample_at(k: usize) -> String {
-    format!("sample {} (line {} of a CSV file)", k + 1, k + 2)
-}
-
 /// The largest |v| and its index (the first of equal ones); (0, 0) for none.
 fn largest_abs(values: impl IntoIterator<Item = f64>) -> (f64, usize) {
     values
@@ -209,10 +204,10 @@ fn check_values(demo: &Demo, config: &Config, cols: &Columns, range: &Range) -> 
         for (column, v) in space.columns.iter().zip(values) {
             if let Some(k) = v.iter().position(|&x| !range.holds(x)) {
                 return Err(Error::Range {
-                    name: demo.name.clone(),
+                    demo: demo.origin(),
                     message: format!(
                         "column `{column}`, {}: {} is beyond {}; check the units, or for a glitch",
-                        sample_at(k),
+                        demo.sample_at(k),
                         sci(v[k]),
                         range.describe()
                     ),
@@ -267,7 +262,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
         let t = demo.len();
         if t < largest.max(2) {
             return Err(Error::TooShort {
-                name: demo.name.clone(),
+                demo: demo.origin(),
                 samples: t,
                 space: largest_space,
                 basis: largest,
@@ -298,7 +293,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
                 if !range.holds(weight) {
                     let (value, k) = largest_abs(y.column(d).iter().copied());
                     return Err(Error::Range {
-                        name: demo.name.clone(),
+                        demo: demo.origin(),
                         message: format!(
                             "column `{}` (space `{}`): basis weights up to {}, beyond {}, from \
                              values up to {} ({}); check the units and for glitches, or raise \
@@ -308,7 +303,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
                             sci(weight),
                             range.describe(),
                             sci(value),
-                            sample_at(k)
+                            demo.sample_at(k)
                         ),
                     });
                 }
@@ -337,7 +332,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
                 let (m, term_len) = (cols.values[jg].len(), layout.lmo_term_len());
                 let (order, c, i) = (at / term_len, at % term_len / m, at % m);
                 return Err(Error::Range {
-                    name: demo.name.clone(),
+                    demo: demo.origin(),
                     message: format!(
                         "the LMO term {order} from `{}` to `{}` reaches {}, beyond {}; check the \
                          units of those columns and for glitches, or raise `lmo.ridge`",

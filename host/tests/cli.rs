@@ -81,18 +81,23 @@ width = 0.02
 /// Writes `xy.toml` and `demos/d{i}.csv` for each of `demos` (rows of `x,y`) into `dir` and
 /// trains `model.tdm` there.
 fn train_xy(dir: &Path, demos: &[Vec<(f64, f64)>]) {
-    train_xy_written(dir, demos, write_xy);
+    let out = train_xy_written(dir, demos, write_xy);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
 
-/// As [`train_xy`], with each demo written by `write`.
-fn train_xy_written(dir: &Path, demos: &[Vec<(f64, f64)>], write: fn(&Path, &[(f64, f64)])) {
+/// As [`train_xy`], with each demo written by `write`; the run of `tandem train`.
+fn train_xy_written(
+    dir: &Path,
+    demos: &[Vec<(f64, f64)>],
+    write: fn(&Path, &[(f64, f64)]),
+) -> Output {
     std::fs::write(dir.join("xy.toml"), XY_CONFIG).unwrap();
     let folder = dir.join("demos");
     std::fs::create_dir_all(&folder).unwrap();
     for (i, rows) in demos.iter().enumerate() {
         write(&folder.join(format!("d{i}.csv")), rows);
     }
-    let out = tandem_in(
+    tandem_in(
         dir,
         &[
             "train",
@@ -103,8 +108,7 @@ fn train_xy_written(dir: &Path, demos: &[Vec<(f64, f64)>], write: fn(&Path, &[(f
             "--out",
             "model.tdm",
         ],
-    );
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    )
 }
 
 /// Runs `tandem infer` on `model.tdm` in `dir` with `input` and `more` arguments.
@@ -460,7 +464,8 @@ fn train_and_infer_read_only_the_configs_columns_so_text_in_others_is_no_error()
     assert_eq!(expected.status.code(), Some(0), "{}", stderr(&expected));
 
     let dir = tempfile::tempdir().unwrap();
-    train_xy_written(dir.path(), &reaches(5, 30), write_logged_xy);
+    let out = train_xy_written(dir.path(), &reaches(5, 30), write_logged_xy);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     assert_eq!(
         std::fs::read(dir.path().join("model.tdm")).unwrap(),
         std::fs::read(plain.path().join("model.tdm")).unwrap(),
@@ -478,4 +483,48 @@ fn train_and_infer_read_only_the_configs_columns_so_text_in_others_is_no_error()
         ],
     );
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+}
+
+/// Writes `rows` as `x,y` with two blank lines after the third sample: sample k ≥ 3 is on
+/// line k + 4.
+fn write_xy_with_blank_lines(path: &Path, rows: &[(f64, f64)]) {
+    let mut text = String::from("x,y\n");
+    for (k, (x, y)) in rows.iter().enumerate() {
+        text += &format!("{x},{y}\n");
+        if k == 2 {
+            text += "\n\n";
+        }
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn errors_about_a_demo_name_its_file_and_the_line_of_the_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut demos = reaches(5, 30);
+    demos[2].truncate(3);
+    let out = train_xy_written(dir.path(), &demos, write_xy);
+    assert_fails(
+        &out,
+        1,
+        &["demos/d2.csv: 3 samples, but space `tool` has 5"],
+    );
+
+    // Sample 9 of d1 (from 0) is on line 13; a glitch there is named by that line.
+    let mut demos = reaches(5, 30);
+    demos[1][9].1 = 1e8;
+    let out = train_xy_written(dir.path(), &demos, write_xy_with_blank_lines);
+    assert_fails(
+        &out,
+        1,
+        &["demos/d1.csv: column `y`, row 13: 1e8 is beyond the f32 model's range ±1e6"],
+    );
+
+    // 1e39 is finite in the CSV but not as the f32 model's scalar: the filter refuses it.
+    train_xy(dir.path(), &reaches(5, 30));
+    let mut input = reaches(1, 30).remove(0);
+    input[4].0 = 1e39;
+    write_xy_with_blank_lines(&dir.path().join("in.csv"), &input);
+    let out = infer_xy(dir.path(), "in.csv", &[]);
+    assert_fails(&out, 1, &["in.csv: row 8: "]);
 }

@@ -47,8 +47,11 @@ fn a_glitch_beyond_the_range_is_refused_and_the_old_model_stays() {
     let err = cli::train(&config, &bad, &out).unwrap_err().to_string();
     assert_eq!(
         err,
-        "demo_005: column `baton_y`, sample 10 (line 11 of a CSV file): 1e8 is beyond the f32 \
-         model's range ±1e6; check the units, or for a glitch"
+        format!(
+            "{}: column `baton_y`, row 11: 1e8 is beyond the f32 model's range ±1e6; check the \
+             units, or for a glitch",
+            bad.join("demo_005.csv").display()
+        )
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),
@@ -81,7 +84,7 @@ fn weights_beyond_the_range_from_values_within_it_are_refused() {
     assert!(matches!(err, Error::Range { .. }), "{err:?}");
     let err = err.to_string();
     for part in [
-        "demo_003: column `x` (space `x`): basis weights up to ",
+        "demo_003.csv: column `x` (space `x`): basis weights up to ",
         "beyond the f32 model's range ±1e6, from values up to ",
         "check the units and for glitches, or raise `ridge`",
     ] {

@@ -142,11 +142,7 @@ width = 0.04
                     .collect()
             })
             .collect();
-        Demo {
-            name: format!("fixture a={a:.3}"),
-            columns,
-            samples,
-        }
+        Demo::new(format!("fixture a={a:.3}"), columns, samples)
     }
 
     /// A model trained on `count` demos of 50 ..= 70 samples.

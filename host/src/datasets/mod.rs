@@ -153,11 +153,11 @@ pub fn write_csv(dataset: &Dataset, dir: &Path) -> io::Result<()> {
 
 /// A demo from its generator's parts.
 fn demo(dataset: &str, index: usize, columns: &[&str], samples: Vec<Vec<f64>>) -> Demo {
-    Demo {
-        name: format!("{dataset}-{index:03}"),
-        columns: columns.iter().map(|c| (*c).to_owned()).collect(),
+    Demo::new(
+        format!("{dataset}-{index:03}"),
+        columns.iter().map(|c| (*c).to_owned()).collect(),
         samples,
-    }
+    )
 }
 
 /// Checks the generators' tests share.
