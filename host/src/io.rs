@@ -431,6 +431,30 @@ fn destination(path: &Path) -> std::io::Result<Destination> {
     )))
 }
 
+/// The bytes of a `.npy` file (format version 1.0) holding a `rows` × `cols` array of `<f8`
+/// (little-endian f64) in C order: `values` row after row, as [`read_npy`] reads it and
+/// `numpy.load` does.
+///
+/// The values are written as given: a count other than `rows × cols` makes a file the reader
+/// refuses (`… data bytes, shape needs …`), which tests of malformed files use.
+pub fn npy_bytes(rows: usize, cols: usize, values: &[f64]) -> Vec<u8> {
+    let mut header =
+        format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+    // The format pads the header with spaces and a newline so the data start 64-byte aligned.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    // A shape of two usizes keeps the header far below u16::MAX.
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for v in values {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    bytes
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -551,7 +575,7 @@ mod tests {
     fn npy_columns_not_wanted_are_not_read() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.npy");
-        std::fs::write(&p, npy_f8(2, 2, &[1.0, f64::NAN, 3.0, f64::NAN])).unwrap();
+        std::fs::write(&p, npy_bytes(2, 2, &[1.0, f64::NAN, 3.0, f64::NAN])).unwrap();
         let cols = names(&["a", "b"]);
         let e = read_npy(&p, &cols).unwrap_err().to_string();
         assert!(e.contains("row 1, column `b`"), "{e}");
@@ -562,30 +586,12 @@ mod tests {
         assert!(matches!(e, Error::MissingColumn { .. }), "{e}");
     }
 
-    /// A C-order `<f8` `.npy` file of `rows` × `cols` values.
-    fn npy_f8(rows: usize, cols: usize, values: &[f64]) -> Vec<u8> {
-        let header =
-            format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
-        let mut h = header;
-        while (10 + h.len() + 1) % 64 != 0 {
-            h.push(' ');
-        }
-        h.push('\n');
-        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-        bytes.extend_from_slice(&(h.len() as u16).to_le_bytes());
-        bytes.extend_from_slice(h.as_bytes());
-        for v in values {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
-        bytes
-    }
-
     #[test]
     fn folder_extensions_match_in_any_case_and_hidden_files_are_skipped() {
         let dir = tempfile::tempdir().unwrap();
         file(dir.path(), "a.CSV", "x,y\n1,2\n");
         let cols = names(&["x", "y"]);
-        std::fs::write(dir.path().join("b.Npy"), npy_f8(1, 2, &[3.0, 4.0])).unwrap();
+        std::fs::write(dir.path().join("b.Npy"), npy_bytes(1, 2, &[3.0, 4.0])).unwrap();
         // A macOS resource fork and another hidden file: not demos, and not CSV either.
         file(dir.path(), "._a.CSV", "\u{0}\u{5}");
         file(dir.path(), ".c.csv", "not,a\ndemo\n");
@@ -609,7 +615,11 @@ mod tests {
         file(dir.path(), "demo_003.csv", "x,y\n1,2\n");
         file(dir.path(), "demo_004.csv", "x,y\n1,2\n");
         let cols = names(&["x", "y"]);
-        std::fs::write(dir.path().join("demo_003.npy"), npy_f8(1, 2, &[3.0, 4.0])).unwrap();
+        std::fs::write(
+            dir.path().join("demo_003.npy"),
+            npy_bytes(1, 2, &[3.0, 4.0]),
+        )
+        .unwrap();
         let e = read_folder(dir.path(), &cols, &cols)
             .unwrap_err()
             .to_string();
@@ -631,7 +641,7 @@ mod tests {
     #[test]
     fn npy_round_trip_and_errors() {
         let dir = tempfile::tempdir().unwrap();
-        let bytes = npy_f8(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let bytes = npy_bytes(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         let p = dir.path().join("a.npy");
         std::fs::write(&p, &bytes).unwrap();
         let cols: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
@@ -652,7 +662,7 @@ mod tests {
     fn npy_without_columns_is_an_error_not_an_allocation() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.npy");
-        std::fs::write(&p, npy_f8(1 << 60, 0, &[])).unwrap();
+        std::fs::write(&p, npy_bytes(1 << 60, 0, &[])).unwrap();
         let e = std::panic::catch_unwind(|| read_npy(&p, &[]).map(|d| d.len()));
         let e = e.expect("read_npy panicked").unwrap_err().to_string();
         assert!(e.contains("a.npy") && e.contains("no columns"), "{e}");

@@ -259,21 +259,8 @@ fn infer_warns_once_when_the_input_is_far_from_the_model_as_in_other_units() {
 /// Writes a `<f8` C-order `.npy` array of `rows`.
 fn write_npy(path: &Path, rows: &[Vec<f64>]) {
     let cols = rows.first().map_or(0, Vec::len);
-    let mut header = format!(
-        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {cols}), }}",
-        rows.len()
-    );
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    bytes.extend_from_slice(header.as_bytes());
-    for v in rows.iter().flatten() {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    std::fs::write(path, bytes).unwrap();
+    let values: Vec<f64> = rows.concat();
+    std::fs::write(path, tandem_host::io::npy_bytes(rows.len(), cols, &values)).unwrap();
 }
 
 #[test]

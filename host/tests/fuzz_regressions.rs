@@ -7,7 +7,7 @@ use std::{
     path::{Path, PathBuf},
 };
 use tandem_host::{
-    io::{read_csv, read_npy, Cells},
+    io::{npy_bytes, read_csv, read_npy, Cells},
     Config,
 };
 
@@ -68,18 +68,7 @@ fn every_saved_input_is_an_error_not_a_panic() {
 /// `vec![vec![0.0; cols]; rows]` panics with "capacity overflow".
 #[test]
 fn npy_shape_whose_size_overflows_is_an_error() {
-    let rows = (1u64 << 61) + 1;
-    let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, 3), }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    bytes.extend_from_slice(header.as_bytes());
-    for v in [1.0f64, 2.0, 3.0] {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
+    let bytes = npy_bytes((1 << 61) + 1, 3, &[1.0, 2.0, 3.0]);
     let saved = std::fs::read(regressions().join("npy_shape_overflow.npy")).unwrap();
     assert_eq!(bytes, saved, "the saved regression input");
 
