@@ -2,7 +2,7 @@
 
 use crate::{
     infer,
-    io::{read_demo, read_folder, write_atomic, Cells},
+    io::{read_demo, read_folder, write_atomic, Cells, NpyColumns},
     model::{HostFilter, Metadata, ModelFile},
     Config, Demo, Error, Result,
 };
@@ -212,37 +212,18 @@ fn infer_in<T: Real>(
 /// are not read); a `.npy`'s by the column names the model was trained with, or, for a model
 /// that keeps none, as an array of its observed columns.
 fn read_input(input: &Path, model: &Path, meta: &Metadata, observed: &[String]) -> Result<Demo> {
-    let names = if meta.npy_columns.is_empty() {
-        observed
-    } else {
-        &meta.npy_columns
-    };
-    read_demo(input, names, Cells::MayBeEmpty, observed).map_err(|e| match e {
-        // The reader's message speaks of a config; here the names come from the model.
-        Error::Npy { path, message } if message.contains("npy_columns") => {
-            let found = message.split(", but").next().unwrap_or_default();
-            let (n, list, s) = (
-                names.len(),
-                names.join(", "),
-                if names.len() == 1 { "" } else { "s" },
-            );
-            let message = if meta.npy_columns.is_empty() {
-                format!(
-                    "{found}, but model {} keeps no npy_columns (trained on CSV demos, or \
-                     before models kept them), so an array must hold just its {n} observed \
-                     column{s} ({list}): retrain with the config's npy_columns, or give a CSV",
-                    model.display()
-                )
-            } else {
-                format!(
-                    "{found}, but model {} was trained on arrays of {n} column{s} ({list})",
-                    model.display()
-                )
-            };
-            Error::Npy { path, message }
+    let npy = if meta.npy_columns.is_empty() {
+        NpyColumns::Observed {
+            model,
+            names: observed,
         }
-        other => other,
-    })
+    } else {
+        NpyColumns::Model {
+            model,
+            names: &meta.npy_columns,
+        }
+    };
+    read_demo(input, npy, Cells::MayBeEmpty, observed)
 }
 
 /// The forecast of every non-observed space from `phase` to 1 over `count` samples, as CSV.

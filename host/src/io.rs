@@ -15,6 +15,57 @@ pub enum Cells {
     MayBeEmpty,
 }
 
+/// The names of a `.npy` array's columns, and where they come from, which the error for an
+/// array of another column count says.
+#[derive(Clone, Copy, Debug)]
+pub enum NpyColumns<'a> {
+    /// A config's `npy_columns`.
+    Config(&'a [String]),
+    /// The `npy_columns` the model in file `model` was trained with.
+    Model {
+        /// The model file.
+        model: &'a Path,
+        /// Its `npy_columns`.
+        names: &'a [String],
+    },
+    /// The observed columns of the model in file `model`, which keeps no `npy_columns`.
+    Observed {
+        /// The model file.
+        model: &'a Path,
+        /// Its observed columns, in state order.
+        names: &'a [String],
+    },
+}
+
+impl NpyColumns<'_> {
+    /// The column names.
+    pub fn names(&self) -> &[String] {
+        match self {
+            Self::Config(names) | Self::Model { names, .. } | Self::Observed { names, .. } => names,
+        }
+    }
+
+    /// What an array of `found` columns is told when that is not as many as the names.
+    fn mismatch(&self, found: usize) -> String {
+        let names = self.names();
+        let (n, list) = (names.len(), names.join(", "));
+        let s = if n == 1 { "" } else { "s" };
+        match self {
+            Self::Config(_) => format!("{found} columns, but the config's npy_columns names {n}"),
+            Self::Model { model, .. } => format!(
+                "{found} columns, but model {} was trained on arrays of {n} column{s} ({list})",
+                model.display()
+            ),
+            Self::Observed { model, .. } => format!(
+                "{found} columns, but model {} keeps no npy_columns (trained on CSV demos, or \
+                 before models kept them), so an array must hold just its {n} observed \
+                 column{s} ({list}): retrain with the config's npy_columns, or give a CSV",
+                model.display()
+            ),
+        }
+    }
+}
+
 /// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, keeping only the
 /// columns `wanted` (as [`read_demo`]; `.npy` columns are named by `npy_columns`).
 ///
@@ -53,7 +104,7 @@ pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Res
     }
     paths
         .iter()
-        .map(|p| read_demo(p, npy_columns, Cells::Required, wanted))
+        .map(|p| read_demo(p, NpyColumns::Config(npy_columns), Cells::Required, wanted))
         .collect()
 }
 
@@ -63,8 +114,8 @@ fn has_extension(path: &Path, ext: &str) -> bool {
         .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case(ext))
 }
 
-/// Reads one demo file (`.npy` by extension, in any case; CSV otherwise), keeping only the
-/// columns `wanted`, in the file's order. The cells of other columns are not read (a log's
+/// Reads one demo file (`.npy` by extension, in any case, its columns named by `npy`; CSV
+/// otherwise), keeping only the columns `wanted`, in the file's order. The cells of other columns are not read (a log's
 /// timestamps or notes may be text), but every row must still have as many cells as the
 /// header.
 ///
@@ -72,14 +123,9 @@ fn has_extension(path: &Path, ext: &str) -> bool {
 /// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice),
 /// [`Error::Value`] (a cell that is not a finite number, naming row and column),
 /// [`Error::Npy`], or [`Error::MissingColumn`] naming the file when it lacks a wanted column.
-pub fn read_demo(
-    path: &Path,
-    npy_columns: &[String],
-    cells: Cells,
-    wanted: &[String],
-) -> Result<Demo> {
+pub fn read_demo(path: &Path, npy: NpyColumns, cells: Cells, wanted: &[String]) -> Result<Demo> {
     if has_extension(path, "npy") {
-        npy(path, npy_columns, Some(wanted))
+        self::npy(path, npy, Some(wanted))
     } else {
         csv(path, cells, Some(wanted))
     }
@@ -235,17 +281,18 @@ fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -
     Ok(v)
 }
 
-/// Reads a 2-D `.npy` array of `<f8` or `<f4` (C or Fortran order); its columns are named by
-/// `columns`.
+/// Reads a 2-D `.npy` array of `<f8` or `<f4` (C or Fortran order), every column; its columns
+/// are named by `columns`, a config's `npy_columns` ([`read_demo`] takes names from elsewhere).
 ///
 /// # Errors
 /// [`Error::Npy`] for a bad magic, header, dtype, shape or column count; [`Error::Value`] for a
 /// non-finite value (row = sample index + 1).
 pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
-    npy(path, columns, None)
+    npy(path, NpyColumns::Config(columns), None)
 }
 
-fn npy(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Demo> {
+fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>) -> Result<Demo> {
+    let columns = names.names();
     let bytes = std::fs::read(path).map_err(io(path))?;
     let npy_err = |message: &str| Error::Npy {
         path: path.to_path_buf(),
@@ -304,10 +351,7 @@ fn npy(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Dem
         )));
     }
     if cols != columns.len() {
-        return Err(npy_err(&format!(
-            "{cols} columns, but the config's npy_columns names {}",
-            columns.len()
-        )));
+        return Err(npy_err(&names.mismatch(cols)));
     }
     let data = &bytes[start + header_len..];
     let needed = rows
@@ -531,20 +575,20 @@ mod tests {
         let xy = names(&["y", "x"]);
         let p = file(dir.path(), "a.csv", "t,x,notes,y\n12:00,1,ok,2\n,3,,4\n");
         for cells in [Cells::Required, Cells::MayBeEmpty] {
-            let d = read_demo(&p, &[], cells, &xy).unwrap();
+            let d = read_demo(&p, NpyColumns::Config(&[]), cells, &xy).unwrap();
             assert_eq!(d.columns, names(&["x", "y"]));
             assert_eq!(d.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
         }
         // The wanted cells are still checked, and the rows still counted.
         let p = file(dir.path(), "b.csv", "x,notes,y\n1,ok,2\n3,ok,abc\n");
-        let e = read_demo(&p, &[], Cells::Required, &xy).unwrap_err();
+        let e = read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &xy).unwrap_err();
         assert!(e.to_string().contains("row 3, column `y`"), "{e}");
         let p = file(dir.path(), "c.csv", "x,notes,y\n1,ok,2\n3,4\n");
-        let e = read_demo(&p, &[], Cells::Required, &xy).unwrap_err();
+        let e = read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &xy).unwrap_err();
         assert!(e.to_string().contains("row 3: 2 fields"), "{e}");
         // A wanted column the file lacks is named with the file.
         let p = file(dir.path(), "d.csv", "x,notes\n1,ok\n");
-        let e = read_demo(&p, &[], Cells::Required, &xy).unwrap_err();
+        let e = read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &xy).unwrap_err();
         assert!(
             matches!(&e, Error::MissingColumn { path, column, .. } if path == &p && column == "y"),
             "{e}"
@@ -563,7 +607,13 @@ mod tests {
         let all = read_csv(&p, Cells::Required).unwrap();
         assert_eq!(all.columns, names(&["x", "y"]));
         assert_eq!(all.samples, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
-        let d = read_demo(&p, &[], Cells::Required, &names(&["x", "y"])).unwrap();
+        let d = read_demo(
+            &p,
+            NpyColumns::Config(&[]),
+            Cells::Required,
+            &names(&["x", "y"]),
+        )
+        .unwrap();
         assert_eq!(d, all);
         // On the data rows only, it is a ragged row.
         let p = file(dir.path(), "b.csv", "x,y\n1,2,\n");
@@ -579,10 +629,18 @@ mod tests {
         let cols = names(&["a", "b"]);
         let e = read_npy(&p, &cols).unwrap_err().to_string();
         assert!(e.contains("row 1, column `b`"), "{e}");
-        let d = read_demo(&p, &cols, Cells::Required, &names(&["a"])).unwrap();
+        let read = |wanted: &[&str]| {
+            read_demo(
+                &p,
+                NpyColumns::Config(&cols),
+                Cells::Required,
+                &names(wanted),
+            )
+        };
+        let d = read(&["a"]).unwrap();
         assert_eq!(d.columns, names(&["a"]));
         assert_eq!(d.samples, vec![vec![1.0], vec![3.0]]);
-        let e = read_demo(&p, &cols, Cells::Required, &names(&["c"])).unwrap_err();
+        let e = read(&["c"]).unwrap_err();
         assert!(matches!(e, Error::MissingColumn { .. }), "{e}");
     }
 
@@ -605,7 +663,13 @@ mod tests {
             got,
             [("a", &[vec![1.0, 2.0]][..]), ("b", &[vec![3.0, 4.0]][..])]
         );
-        let d = read_demo(&dir.path().join("b.Npy"), &cols, Cells::Required, &cols).unwrap();
+        let d = read_demo(
+            &dir.path().join("b.Npy"),
+            NpyColumns::Config(&cols),
+            Cells::Required,
+            &cols,
+        )
+        .unwrap();
         assert_eq!(d.samples, vec![vec![3.0, 4.0]]);
     }
 
@@ -656,6 +720,39 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("data bytes"));
+    }
+
+    #[test]
+    fn an_npy_column_count_error_says_where_the_names_came_from() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        std::fs::write(&p, npy_bytes(1, 3, &[1.0, 2.0, 3.0])).unwrap();
+        let (two, model) = (names(&["x", "y"]), Path::new("m.tdm"));
+        let err = |npy: NpyColumns| {
+            read_demo(&p, npy, Cells::Required, &two[..1])
+                .unwrap_err()
+                .to_string()
+        };
+        let a = p.display();
+        assert_eq!(
+            err(NpyColumns::Config(&two)),
+            format!("{a}: 3 columns, but the config's npy_columns names 2")
+        );
+        assert_eq!(
+            err(NpyColumns::Model { model, names: &two }),
+            format!("{a}: 3 columns, but model m.tdm was trained on arrays of 2 columns (x, y)")
+        );
+        assert_eq!(
+            err(NpyColumns::Observed {
+                model,
+                names: &two[..1]
+            }),
+            format!(
+                "{a}: 3 columns, but model m.tdm keeps no npy_columns (trained on CSV demos, or \
+                 before models kept them), so an array must hold just its 1 observed column \
+                 (x): retrain with the config's npy_columns, or give a CSV"
+            )
+        );
     }
 
     #[test]

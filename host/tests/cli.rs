@@ -301,6 +301,17 @@ fn infer_reads_npy_demos_by_the_column_names_the_model_was_trained_with() {
         stdout(&out)
     );
 
+    write_npy(&dir.path().join("two.npy"), &[vec![0.0, 1.0]]);
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", "npy.tdm", "--input", "two.npy"],
+    );
+    assert_fails(
+        &out,
+        1,
+        &["two.npy: 2 columns, but model npy.tdm was trained on arrays of 3 columns (t, y, x)"],
+    );
+
     // A model trained on CSV demos keeps no npy column names: the error says so.
     train_xy(dir.path(), &reaches(5, 30));
     let out = infer_xy(dir.path(), "npy/d1.npy", &[]);
