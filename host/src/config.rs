@@ -504,11 +504,9 @@ fn check_basis(s: &SpaceConfig) -> std::result::Result<(), String> {
     let needed = distance * distance / (2.0 * exponent);
     if width < needed {
         return Err(format!(
-            "width = {width:?} is too narrow for {} basis function{} with centres on [{start}, \
-             {end}]: at phase {phase:.3} every function is below {floor} (need width ≥ \
-             {needed:.2e})",
-            s.basis,
-            if s.basis == 1 { "" } else { "s" }
+            "width = {width:?} is too narrow for {} with centres on [{start}, {end}]: at phase \
+             {phase:.3} every function is below {floor} (need width ≥ {needed:.2e})",
+            crate::error::count(s.basis, "basis function")
         ));
     }
     Ok(())

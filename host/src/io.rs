@@ -1,6 +1,9 @@
 //! Reading demonstrations: CSV files with a header row, or `.npy` arrays; atomic writes.
 
-use crate::{error::io, Demo, Error, Result};
+use crate::{
+    error::{count, io},
+    Demo, Error, Result,
+};
 use std::{
     io::Write,
     path::{Path, PathBuf},
@@ -49,18 +52,20 @@ impl NpyColumns<'_> {
     fn mismatch(&self, found: usize) -> String {
         let names = self.names();
         let (n, list) = (names.len(), names.join(", "));
-        let s = if n == 1 { "" } else { "s" };
+        let found = count(found, "column");
         match self {
-            Self::Config(_) => format!("{found} columns, but the config's npy_columns names {n}"),
+            Self::Config(_) => format!("{found}, but the config's npy_columns names {n}"),
             Self::Model { model, .. } => format!(
-                "{found} columns, but model {} was trained on arrays of {n} column{s} ({list})",
-                model.display()
+                "{found}, but model {} was trained on arrays of {} ({list})",
+                model.display(),
+                count(n, "column")
             ),
             Self::Observed { model, .. } => format!(
-                "{found} columns, but model {} keeps no npy_columns (trained on CSV demos, or \
-                 before models kept them), so an array must hold just its {n} observed \
-                 column{s} ({list}): retrain with the config's npy_columns, or give a CSV",
-                model.display()
+                "{found}, but model {} keeps no npy_columns (trained on CSV demos, or before \
+                 models kept them), so an array must hold just its {} ({list}): retrain with \
+                 the config's npy_columns, or give a CSV",
+                model.display(),
+                count(n, "observed column")
             ),
         }
     }

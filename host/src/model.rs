@@ -1,6 +1,6 @@
 //! The trained model in memory, its `.tdm` file, and host-side filters over it.
 
-use crate::{io::write_atomic, Config, Error, Result};
+use crate::{error::count, io::write_atomic, Config, Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -78,18 +78,18 @@ impl Metadata {
     pub fn check<T: Real>(&self, layout: &Layout<T>) -> Result<(), String> {
         if self.spaces.len() != layout.spaces.len() {
             return Err(format!(
-                "names {} spaces, the model has {}",
-                self.spaces.len(),
+                "names {}, the model has {}",
+                count(self.spaces.len(), "space"),
                 layout.spaces.len()
             ));
         }
         for (g, (space, names)) in layout.spaces.iter().zip(&self.spaces).enumerate() {
             if names.columns.len() != usize::from(space.dofs) {
                 return Err(format!(
-                    "space {g} (`{}`) names {} columns, the model's space has {} dofs",
+                    "space {g} (`{}`) names {}, the model's space has {}",
                     names.name,
-                    names.columns.len(),
-                    space.dofs
+                    count(names.columns.len(), "column"),
+                    count(usize::from(space.dofs), "dof")
                 ));
             }
         }
@@ -293,6 +293,18 @@ mod tests {
         assert_eq!(
             meta.check(&layout),
             Err("names 2 spaces, the model has 3".into())
+        );
+        meta.spaces.pop();
+        assert_eq!(
+            meta.check(&layout),
+            Err("names 1 space, the model has 3".into())
+        );
+        let mut one = config.clone();
+        one.spaces.truncate(1);
+        one.spaces[0].columns.truncate(1);
+        assert_eq!(
+            meta.check(&crate::train::layout(&one)),
+            Err("space 0 (`taker`) names 3 columns, the model's space has 1 dof".into())
         );
     }
 
