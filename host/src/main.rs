@@ -110,8 +110,9 @@ enum Command {
         #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(1..=cli::MAX_BENCH_STEPS))]
         steps: u64,
         /// Also time the project's EKF on the same model and observations (as many steps;
-        /// with --config only).
-        #[arg(long)]
+        /// with --config only: a model file does not keep the training covariance the EKF
+        /// starts from).
+        #[arg(long, requires = "config", conflicts_with = "model")]
         ekf: bool,
         /// With --config: train with this ensemble size E in place of the config's, e.g. the
         /// DESIGN.md reference sizes (`iiwa` 140, `handwriting` 100; the shipped configs keep

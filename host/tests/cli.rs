@@ -526,3 +526,11 @@ fn errors_about_a_demo_name_its_file_and_the_line_of_the_sample() {
     let out = infer_xy(dir.path(), "in.csv", &[]);
     assert_fails(&out, 1, &["in.csv: row 8: "]);
 }
+
+#[test]
+fn bench_ekf_needs_a_config_and_is_refused_with_a_model_by_the_parser() {
+    let out = tandem(&["bench", "--model", "m.tdm", "--ekf"]);
+    assert_fails(&out, 2, &["--ekf", "cannot be used with", "--model"]);
+    let out = tandem(&["bench", "--ekf"]);
+    assert_fails(&out, 2, &["required", "--config"]);
+}
