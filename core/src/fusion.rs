@@ -38,15 +38,47 @@ pub fn fuse<T: Real>(joint: &Estimate<T>, mapped: &Estimate<T>) -> Estimate<T> {
     out
 }
 
-/// The product of two Gaussians N(μ, Σ)·N(μ*, Σ*) over all joints:
-/// Σ̂ = Σ (Σ + Σ*)⁻¹ Σ*, μ̂ = Σ* (Σ + Σ*)⁻¹ μ + Σ (Σ + Σ*)⁻¹ μ*. `None` when Σ + Σ* is not
-/// positive definite (the caller falls back to [`fuse`]).
+/// The product of two Gaussians N(μ, Σ)·N(μ*, Σ*) over all joints: Σ̂ = Σ (Σ + Σ*)⁻¹ Σ*,
+/// μ̂ = Σ* (Σ + Σ*)⁻¹ μ + Σ (Σ + Σ*)⁻¹ μ*. `None` when Σ + Σ* is not positive definite (the
+/// caller falls back to [`fuse`]).
+///
+/// Evaluated in f64 whatever `T` (a few hundred operations on at most 16×16 values), as the
+/// update of N(μ, Σ) by an observation μ* of noise Σ*: the gain K = Σ (Σ + Σ*)⁻¹,
+/// μ̂ = μ + K (μ* − μ), and the variances by the Joseph form Σ̂ = (I − K) Σ (I − K)ᵀ + K Σ* Kᵀ,
+/// a sum of two quadratic forms, so never negative. When the joint estimate is confident and
+/// the mapped one nearly singular, Σ + Σ* is conditioned to 1e8 and more: the product form in
+/// f32 had commanded −1063 rad where the exact answer is 0.88, and the gain form in f32 was
+/// still off by radians (test `an_ill_conditioned_sum_fuses_near_the_exact_answer_in_f32`).
+/// f64 is IEEE arithmetic on the host and in the board's software floats alike, so both give
+/// the same bits.
 pub fn fuse_full<T: Real>(
     joint: &Estimate<T>,
     cov: &Square<T>,
     mapped: &Estimate<T>,
     cov_star: &Square<T>,
 ) -> Option<Estimate<T>> {
+    let wide = |e: &Estimate<T>| Estimate {
+        len: e.len,
+        mean: e.mean.map(Real::to_f64),
+        var: e.var.map(Real::to_f64),
+    };
+    let square = |a: &Square<T>| a.map(|row| row.map(Real::to_f64));
+    let fused = fuse_full_f64(&wide(joint), &square(cov), &wide(mapped), &square(cov_star))?;
+    Some(Estimate {
+        len: fused.len,
+        mean: fused.mean.map(T::from_f64),
+        var: fused.var.map(T::from_f64),
+    })
+}
+
+/// [`fuse_full`] in f64.
+fn fuse_full_f64(
+    joint: &Estimate<f64>,
+    cov: &Square<f64>,
+    mapped: &Estimate<f64>,
+    cov_star: &Square<f64>,
+) -> Option<Estimate<f64>> {
+    type T = f64;
     let n = joint.len().min(mapped.len()).min(MAX_DOFS);
     let mut sum: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
     for i in 0..n {
@@ -57,43 +89,45 @@ pub fn fuse_full<T: Real>(
     if !cholesky_in_place(&mut sum, n) {
         return None;
     }
-    // (Σ + Σ*)⁻¹ v for a vector v, by the factor.
-    let solve = |v: &[T; MAX_DOFS]| -> [T; MAX_DOFS] {
-        let mut z = *v;
-        crate::linalg::forward_substitute(&sum, &mut z, n);
-        crate::linalg::backward_substitute(&sum, &mut z, n);
-        z
-    };
-    let matvec = |a: &Square<T>, v: &[T; MAX_DOFS]| -> [T; MAX_DOFS] {
-        let mut out = [T::ZERO; MAX_DOFS];
-        for (o, row) in out.iter_mut().zip(a).take(n) {
-            *o = row
+    // K = Σ (Σ + Σ*)⁻¹, row by row: Kᵀ's column i is (Σ + Σ*)⁻¹ times Σ's column i (Σ and
+    // the sum are symmetric), and it is K's row i.
+    let mut gain: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
+    for (i, row) in gain.iter_mut().enumerate().take(n) {
+        for (g, cov_row) in row.iter_mut().zip(cov).take(n) {
+            *g = cov_row.get(i).copied().unwrap_or(T::ZERO);
+        }
+        crate::linalg::forward_substitute(&sum, row, n);
+        crate::linalg::backward_substitute(&sum, row, n);
+    }
+    // v A vᵀ for a row vector v.
+    let quadratic = |a: &Square<T>, v: &[T; MAX_DOFS]| -> T {
+        a.iter().zip(v).take(n).fold(T::ZERO, |acc, (row, &vi)| {
+            let av = row
                 .iter()
                 .zip(v)
                 .take(n)
-                .fold(T::ZERO, |acc, (&r, &x)| acc + r * x);
-        }
-        out
+                .fold(T::ZERO, |s, (&r, &vj)| s + r * vj);
+            acc + vi * av
+        })
     };
-    let a = matvec(cov_star, &solve(&joint.mean));
-    let b = matvec(cov, &solve(&mapped.mean));
     let mut out = Estimate::empty(n);
-    for i in 0..n {
-        out.mean[i] = a[i] + b[i];
-        // diag(Σ (Σ+Σ*)⁻¹ Σ*): column i of Σ* solved, then row i of Σ.
-        let mut col = [T::ZERO; MAX_DOFS];
-        for k in 0..n {
-            col[k] = cov_star[k][i];
-        }
-        let y = solve(&col);
-        out.var[i] = cov[i]
+    for (i, k) in gain.iter().enumerate().take(n) {
+        let step = k
             .iter()
-            .zip(&y)
+            .zip(mapped.mean.iter().zip(&joint.mean))
             .take(n)
-            .fold(T::ZERO, |acc, (&c, &yk)| acc + c * yk)
-            .max_of(T::ZERO);
+            .fold(T::ZERO, |acc, (&kij, (&ms, &m))| acc + kij * (ms - m));
+        out.mean[i] = joint.mean[i] + step;
+        // Row i of I − K.
+        let mut rest = [T::ZERO; MAX_DOFS];
+        for (j, r) in rest.iter_mut().enumerate().take(n) {
+            *r = if i == j { T::ONE } else { T::ZERO } - k[j];
+        }
+        out.var[i] = (quadratic(cov, &rest) + quadratic(cov_star, k)).max_of(T::ZERO);
     }
-    Some(out)
+    (0..n)
+        .all(|i| out.mean[i].is_finite() && out.var[i].is_finite())
+        .then_some(out)
 }
 
 #[cfg(test)]
@@ -132,6 +166,175 @@ mod tests {
         for i in 0..2 {
             assert!((full.mean()[i] - diag.mean()[i]).abs() < 1e-12);
             assert!((full.var()[i] - diag.var()[i]).abs() < 1e-12);
+        }
+    }
+
+    /// The two estimates of a `ur5` replay with `fusion = "full"` (f32, test demo 050, sample
+    /// 13): a confident joint estimate and a nearly singular mapped one. Their product, done in
+    /// f64 by nalgebra as the formula reads, is near both means; fusing the f32 values must be
+    /// too, with variances between 0 and the joint estimate's.
+    #[test]
+    fn an_ill_conditioned_sum_fuses_near_the_exact_answer_in_f32() {
+        let mu: [f64; 6] = [
+            0.3175349831581116,
+            -0.894719123840332,
+            0.882725715637207,
+            1.5859320163726807,
+            1.5739387273788452,
+            -1.2564036846160889,
+        ];
+        let mu_star: [f64; 6] = [
+            0.30935198068618774,
+            -0.9353393912315369,
+            0.9026768803596497,
+            1.482106328010559,
+            1.4494445323944092,
+            -1.140092372894287,
+        ];
+        let c: [[f64; 6]; 6] = [
+            [
+                0.0001592676853761077,
+                2.095643139909953e-05,
+                1.2804263178622932e-06,
+                -1.5859903214732185e-05,
+                6.376936653396115e-06,
+                0.00015289180737454444,
+            ],
+            [
+                2.095643139909953e-05,
+                0.0002780177746899426,
+                -0.0003928778460249305,
+                0.00011346113024046645,
+                -1.3988257023811457e-06,
+                2.2354743123287335e-05,
+            ],
+            [
+                1.2804263178622932e-06,
+                -0.0003928778460249305,
+                0.0007714528474025428,
+                -0.00037711122422479093,
+                1.4644148222942022e-06,
+                -1.8282497649124707e-07,
+            ],
+            [
+                -1.5859903214732185e-05,
+                0.00011346113024046645,
+                -0.00037711122422479093,
+                0.000266960880253464,
+                3.309987732791342e-06,
+                -1.9170696759829298e-05,
+            ],
+            [
+                6.376936653396115e-06,
+                -1.3988257023811457e-06,
+                1.4644148222942022e-06,
+                3.309987732791342e-06,
+                3.3755829917936353e-06,
+                3.001189725182485e-06,
+            ],
+            [
+                0.00015289180737454444,
+                2.2354743123287335e-05,
+                -1.8282497649124707e-07,
+                -1.9170696759829298e-05,
+                3.001189725182485e-06,
+                0.00014989182818681002,
+            ],
+        ];
+        let c_star: [[f64; 6]; 6] = [
+            [
+                0.011712318286299706,
+                0.018802005797624588,
+                -0.028714291751384735,
+                -0.010472285561263561,
+                -0.020384633913636208,
+                0.032096970826387405,
+            ],
+            [
+                0.018802005797624588,
+                0.26459604501724243,
+                -0.38073956966400146,
+                0.04333397373557091,
+                -0.072809599339962,
+                0.09161157160997391,
+            ],
+            [
+                -0.028714291751384735,
+                -0.38073956966400146,
+                0.5503394603729248,
+                -0.05831791087985039,
+                0.11128207296133041,
+                -0.13999634981155396,
+            ],
+            [
+                -0.010472285561263561,
+                0.04333397373557091,
+                -0.05831791087985039,
+                0.04141472652554512,
+                0.026430778205394745,
+                -0.03690309450030327,
+            ],
+            [
+                -0.020384633913636208,
+                -0.072809599339962,
+                0.11128207296133041,
+                0.026430778205394745,
+                0.06490329653024673,
+                -0.08528797328472137,
+            ],
+            [
+                0.032096970826387405,
+                0.09161157160997391,
+                -0.13999634981155396,
+                -0.03690309450030327,
+                -0.08528797328472137,
+                0.11738501489162445,
+            ],
+        ];
+        let n = 6;
+        let (sigma, sigma_star) = (
+            nalgebra::Matrix6::<f64>::from_fn(|i, j| c[i][j]),
+            nalgebra::Matrix6::<f64>::from_fn(|i, j| c_star[i][j]),
+        );
+        let sum_inv = (sigma + sigma_star).try_inverse().expect("invertible");
+        let (m, ms) = (
+            nalgebra::Vector6::from_column_slice(&mu),
+            nalgebra::Vector6::from_column_slice(&mu_star),
+        );
+        let exact_mean = sigma_star * sum_inv * m + sigma * sum_inv * ms;
+        let exact_cov = sigma * sum_inv * sigma_star;
+
+        let mut cov = [[0.0f32; MAX_DOFS]; MAX_DOFS];
+        let mut cov_star = [[0.0f32; MAX_DOFS]; MAX_DOFS];
+        for i in 0..n {
+            for j in 0..n {
+                cov[i][j] = c[i][j] as f32;
+                cov_star[i][j] = c_star[i][j] as f32;
+            }
+        }
+        let f32s = |v: &[f64]| -> [f32; 6] { core::array::from_fn(|i| v[i] as f32) };
+        let joint = Estimate::from_parts(
+            &f32s(&mu),
+            &core::array::from_fn::<f32, 6, _>(|i| cov[i][i]),
+        );
+        let mapped = Estimate::from_parts(
+            &f32s(&mu_star),
+            &core::array::from_fn::<f32, 6, _>(|i| cov_star[i][i]),
+        );
+        let fused = fuse_full(&joint, &cov, &mapped, &cov_star).expect("positive definite");
+        for i in 0..n {
+            let (mean, var) = (f64::from(fused.mean()[i]), f64::from(fused.var()[i]));
+            assert!(
+                (mean - exact_mean[i]).abs() < 1e-5,
+                "dof {i}: {mean} against {}",
+                exact_mean[i]
+            );
+            assert!(
+                (var - exact_cov[(i, i)]).abs() <= 1e-4 * exact_cov[(i, i)],
+                "dof {i}: variance {var} against {}",
+                exact_cov[(i, i)]
+            );
+            assert!(var >= 0.0 && var <= c[i][i], "dof {i}: variance {var}");
         }
     }
 }
