@@ -2,6 +2,7 @@
 //! the traces the report draws.
 
 use crate::{
+    baselines::kinematic_map,
     infer::{self, forecast, remaining_phases},
     train::{columns, train},
     Config, Demo, Error, HostFilter, Model, Result,
@@ -62,6 +63,9 @@ pub struct Evaluation {
     /// The config evaluated.
     #[serde(skip)]
     pub config: Option<Config>,
+    /// Methods that apply to the config's dataset but were not run, with the reason (the
+    /// kinematic map when the model's spaces do not fit the arm).
+    pub skipped: BTreeMap<String, String>,
 }
 
 /// The truth and observations of a demo, by space role.
@@ -117,6 +121,19 @@ struct Averages {
 }
 
 impl Evaluation {
+    /// An evaluation of `config` on `dataset` with no method run yet.
+    fn new(config: &Config, dataset: &str, first_test: Option<Demo>) -> Self {
+        Evaluation {
+            dataset: dataset.to_string(),
+            methods: BTreeMap::new(),
+            traces: BTreeMap::new(),
+            error_by_fraction: BTreeMap::new(),
+            first_test,
+            config: Some(config.clone()),
+            skipped: BTreeMap::new(),
+        }
+    }
+
     /// Stores a method's figures and its error against the fraction observed. A method whose
     /// traces carry no phase (the mean trajectory, the kinematic map) gets no phase error.
     fn record(&mut self, name: &str, avg: Averages) {
@@ -324,14 +341,7 @@ pub fn evaluate(
         .iter()
         .map(|d| streams(d, config))
         .collect::<Result<_>>()?;
-    let mut eval = Evaluation {
-        dataset: dataset.to_string(),
-        methods: BTreeMap::new(),
-        traces: BTreeMap::new(),
-        error_by_fraction: BTreeMap::new(),
-        first_test: test_demos.first().cloned(),
-        config: Some(config.clone()),
-    };
+    let mut eval = Evaluation::new(config, dataset, test_demos.first().cloned());
     let model = train(train_demos, config)?;
     let has_lmo = config.lmo.is_some();
     let mut runs: Vec<(String, Model, Command)> = Vec::new();
@@ -406,7 +416,7 @@ fn run_baselines(
     streams: &[Streams],
     eval: &mut Evaluation,
 ) -> Result<()> {
-    use crate::baselines::{kinematic_map, Ekf, Ip};
+    use crate::baselines::{Ekf, Ip};
     let layout = &model.params.layout;
     // EKF (BIP): same state, models and fusion as the EnKF.
     let mut avg = Averages::default();
@@ -467,40 +477,170 @@ fn run_baselines(
         eval.record(name, avg);
     }
 
-    // Kinematic mapping (eq. 3–4) of the EnKF's task estimate through the robot's Jacobian.
-    let arm = match config.dataset.as_deref() {
-        Some("ur5") => Some((crate::kinematics::ur5(), 3)),
-        Some("iiwa") => Some((crate::kinematics::iiwa7(), 6)),
+    run_kinematic(config, model, streams, eval)
+}
+
+/// The arm of a built-in robot dataset and its columns: the flange pose (position, then the
+/// rotation vector where the dataset has one) and the joints, in the arm's order.
+struct Robot {
+    arm: crate::kinematics::Arm,
+    pose: &'static [&'static str],
+    joints: &'static [&'static str],
+}
+
+/// The robot of built-in dataset `name`, if it is one.
+fn robot(name: &str) -> Option<Robot> {
+    use crate::{datasets, kinematics};
+    match name {
+        "ur5" => Some(Robot {
+            arm: kinematics::ur5(),
+            pose: &datasets::ur5::COLUMNS[3..6],
+            joints: &datasets::ur5::COLUMNS[6..12],
+        }),
+        "iiwa" => Some(Robot {
+            arm: kinematics::iiwa7(),
+            pose: &datasets::iiwa::COLUMNS[3..9],
+            joints: &datasets::iiwa::COLUMNS[9..16],
+        }),
         _ => None,
-    };
-    if let (Some((arm, rows)), Some(_)) = (arm, layout.joint()) {
-        let mut avg = Averages::default();
-        for (i, s) in streams.iter().enumerate() {
-            let (trace, _, _) = if config.scalar == "f64" {
-                run_filter::<f64>(model, s, Command::Joint, None)?
-            } else {
-                run_filter::<f32>(model, s, Command::Joint, None)?
-            };
-            let q0 = trace.joint.first().cloned().unwrap_or_default();
-            let vars = vec![vec![0.0; rows]; trace.task.len()];
-            let start = Instant::now();
-            let mapped = kinematic_map(&q0, &trace.task, &vars, |q| arm.jacobian(q), rows);
-            let per_step = start.elapsed().as_secs_f64() * 1e6 / mapped.len().max(1) as f64;
-            avg.step_us
-                .extend(std::iter::repeat_n(per_step, mapped.len()));
-            let kin = Trace {
-                phase: Vec::new(),
-                phase_sd: Vec::new(),
-                task: trace.task.clone(),
-                joint: mapped.into_iter().map(|(q, _)| q).collect(),
-            };
-            avg.add_trace(&kin, s);
-            if i == 0 {
-                eval.traces.insert("kinematic".into(), kin);
-            }
-        }
-        eval.record("kinematic", avg);
     }
+}
+
+/// How the kinematic baseline reads a model: for each Jacobian row it uses (the flange position,
+/// or the whole pose), the index of that value among the task space's columns, and for each of
+/// the arm's joints its index among the joint space's.
+#[derive(Debug, PartialEq)]
+struct KinematicPlan {
+    task: Vec<usize>,
+    joints: Vec<usize>,
+}
+
+/// The index in `columns` of each of `wanted`, when `columns` holds just those names in some
+/// order.
+fn permutation(columns: &[String], wanted: &[&str]) -> Option<Vec<usize>> {
+    if columns.len() != wanted.len() {
+        return None;
+    }
+    wanted
+        .iter()
+        .map(|w| columns.iter().position(|c| c == w))
+        .collect()
+}
+
+/// The plan for `robot` on `config`'s spaces, matched by column name (the built-in dataset's
+/// names, in any order), or why the map cannot run.
+fn kinematic_plan(config: &Config, robot: &Robot) -> std::result::Result<KinematicPlan, String> {
+    let columns = |role: &str| {
+        config
+            .spaces
+            .iter()
+            .find(|s| s.role == role)
+            .map(|s| s.columns.as_slice())
+    };
+    let list = |names: &[&str]| names.join(", ");
+    let arm = robot.arm.name;
+    let position = &robot.pose[..3];
+    let pose_needed = if robot.pose.len() > 3 {
+        format!("{} (or all of {})", list(position), list(robot.pose))
+    } else {
+        list(position)
+    };
+    let task = match columns("task") {
+        None => return Err(format!("the config has no task space; the {arm} map needs {pose_needed}")),
+        Some(c) => permutation(c, position)
+            .or_else(|| permutation(c, robot.pose))
+            .ok_or_else(|| {
+                format!(
+                    "the task space's columns are {}; the {arm} map needs {pose_needed}, in any order",
+                    c.join(", ")
+                )
+            })?,
+    };
+    let joints = match columns("joint") {
+        None => {
+            return Err(format!(
+                "the config has no joint space; the {arm} map needs its {} joints {}",
+                robot.joints.len(),
+                list(robot.joints)
+            ))
+        }
+        Some(c) => permutation(c, robot.joints).ok_or_else(|| {
+            format!(
+                "the joint space's columns are {}; the {arm} map needs its {} joints {}, in any order",
+                c.join(", "),
+                robot.joints.len(),
+                list(robot.joints)
+            )
+        })?,
+    };
+    Ok(KinematicPlan { task, joints })
+}
+
+/// The kinematic mapping (eq. 3–4) of the EnKF's task estimate through the robot's Jacobian,
+/// for the robot datasets. Values are handed to the arm in its own joint and pose order, found
+/// by column name; a model whose spaces do not fit the arm is recorded in
+/// [`Evaluation::skipped`].
+fn run_kinematic(
+    config: &Config,
+    model: &Model,
+    streams: &[Streams],
+    eval: &mut Evaluation,
+) -> Result<()> {
+    const NAME: &str = "kinematic";
+    let Some(robot) = config.dataset.as_deref().and_then(robot) else {
+        return Ok(());
+    };
+    let plan = match kinematic_plan(config, &robot) {
+        Ok(plan) => plan,
+        Err(why) => {
+            eval.skipped.insert(NAME.into(), why);
+            return Ok(());
+        }
+    };
+    let rows = plan.task.len();
+    let pick = |v: &[f64], at: &[usize]| at.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    let mut avg = Averages::default();
+    for (i, s) in streams.iter().enumerate() {
+        let (trace, _, _) = if config.scalar == "f64" {
+            run_filter::<f64>(model, s, Command::Joint, None)?
+        } else {
+            run_filter::<f32>(model, s, Command::Joint, None)?
+        };
+        let q0 = trace
+            .joint
+            .first()
+            .map(|q| pick(q, &plan.joints))
+            .unwrap_or_default();
+        let task: Vec<Vec<f64>> = trace.task.iter().map(|x| pick(x, &plan.task)).collect();
+        let vars = vec![vec![0.0; rows]; task.len()];
+        let start = Instant::now();
+        let mapped = kinematic_map(&q0, &task, &vars, |q| robot.arm.jacobian(q), rows);
+        let per_step = start.elapsed().as_secs_f64() * 1e6 / mapped.len().max(1) as f64;
+        avg.step_us
+            .extend(std::iter::repeat_n(per_step, mapped.len()));
+        // Back from the arm's joint order to the config's.
+        let joint = mapped
+            .into_iter()
+            .map(|(q, _)| {
+                let mut out = vec![0.0; q.len()];
+                for (&at, v) in plan.joints.iter().zip(q) {
+                    out[at] = v;
+                }
+                out
+            })
+            .collect();
+        let kin = Trace {
+            phase: Vec::new(),
+            phase_sd: Vec::new(),
+            task: trace.task,
+            joint,
+        };
+        avg.add_trace(&kin, s);
+        if i == 0 {
+            eval.traces.insert(NAME.into(), kin);
+        }
+    }
+    eval.record(NAME, avg);
     Ok(())
 }
 
@@ -580,5 +720,74 @@ pub fn table(eval: &Evaluation) -> String {
             m.step_us.map_or("—".into(), |v| format!("{v:.2}"))
         );
     }
+    for (name, why) in &eval.skipped {
+        let _ = writeln!(s, "{name:<12} not run: {why}");
+    }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    /// The plan for built-in config `name` with `from` replaced by `to` (which must be in it),
+    /// and with no LMO.
+    fn plan(name: &str, from: &str, to: &str) -> std::result::Result<KinematicPlan, String> {
+        let text = match name {
+            "ur5" => include_str!("../../configs/ur5.toml"),
+            _ => include_str!("../../configs/iiwa.toml"),
+        };
+        assert!(text.contains(from), "{from}");
+        let text = text.replace(from, to).replace("[lmo]\norder = 2\n", "");
+        let config = Config::parse(&text, Path::new("test.toml")).expect("config");
+        kinematic_plan(&config, &robot(name).expect("a robot"))
+    }
+
+    const UR5_JOINTS: &str = r#"["q1", "q2", "q3", "q4", "q5", "q6"]"#;
+    const IIWA_TASK: &str =
+        r#"["racket_x", "racket_y", "racket_z", "racket_rx", "racket_ry", "racket_rz"]"#;
+
+    #[test]
+    fn the_kinematic_plan_finds_the_arms_columns_by_name() {
+        let same = plan("ur5", UR5_JOINTS, UR5_JOINTS).unwrap();
+        assert_eq!(same.task, [0, 1, 2]);
+        assert_eq!(same.joints, [0, 1, 2, 3, 4, 5]);
+        let shuffled = plan("ur5", UR5_JOINTS, r#"["q2", "q1", "q6", "q5", "q4", "q3"]"#);
+        assert_eq!(shuffled.unwrap().joints, [1, 0, 5, 4, 3, 2]);
+        let iiwa = plan("iiwa", IIWA_TASK, IIWA_TASK).unwrap();
+        assert_eq!(iiwa.task, [0, 1, 2, 3, 4, 5]);
+        assert_eq!(iiwa.joints, [0, 1, 2, 3, 4, 5, 6]);
+        // The iiwa's flange position alone uses the Jacobian's three linear rows.
+        let position = plan("iiwa", IIWA_TASK, r#"["racket_z", "racket_x", "racket_y"]"#);
+        assert_eq!(position.unwrap().task, [1, 2, 0]);
+    }
+
+    #[test]
+    fn the_kinematic_plan_says_why_a_space_does_not_fit_the_arm() {
+        assert_eq!(
+            plan("ur5", UR5_JOINTS, r#"["j1", "j2", "j3", "j4", "j5", "j6"]"#).unwrap_err(),
+            "the joint space's columns are j1, j2, j3, j4, j5, j6; the UR5 map needs its 6 \
+             joints q1, q2, q3, q4, q5, q6, in any order"
+        );
+        assert_eq!(
+            plan(
+                "iiwa",
+                IIWA_TASK,
+                r#"["racket_x", "racket_y", "racket_z", "racket_rx"]"#
+            )
+            .unwrap_err(),
+            "the task space's columns are racket_x, racket_y, racket_z, racket_rx; the LBR iiwa \
+             7 R800 map needs racket_x, racket_y, racket_z (or all of racket_x, racket_y, \
+             racket_z, racket_rx, racket_ry, racket_rz), in any order"
+        );
+        let no_joints = plan("iiwa", r#"role = "joint""#, r#"role = "other""#).unwrap_err();
+        assert!(
+            no_joints.starts_with(
+                "the config has no joint space; the LBR iiwa 7 R800 map needs its 7 joints q1,"
+            ),
+            "{no_joints}"
+        );
+        assert!(robot("handwriting").is_none());
+    }
 }
