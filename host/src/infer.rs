@@ -70,6 +70,15 @@ impl SampleStatus {
             Self::Refused(_) => "rejected".into(),
         }
     }
+
+    /// Whether the sample went through the innovation test, so that its NIS is a measurement:
+    /// accepted, partial or outlier.
+    pub fn tested(&self) -> bool {
+        matches!(
+            self,
+            Self::Filter(Status::Accepted | Status::Partial | Status::Outlier)
+        )
+    }
 }
 
 /// One sample's outputs and what became of it.
@@ -80,6 +89,19 @@ pub struct Step<T> {
     pub output: Output<T>,
     /// What became of the sample.
     pub status: SampleStatus,
+}
+
+impl<T: Real> Step<T> {
+    /// The `nis` cell: the normalised innovation squared of a sample that went through the
+    /// innovation test (accepted, partial, outlier), empty when there was none (missing, or a
+    /// refused update: collapsed, rejected, overflow), whose 0 would read as a perfect fit.
+    pub fn nis_cell(&self) -> String {
+        if self.status.tested() {
+            fmt(self.output.nis)
+        } else {
+            String::new()
+        }
+    }
 }
 
 /// Streams every row through the filter. A step that fails numerically (S not positive
@@ -146,12 +168,7 @@ pub fn implausible_nis<T: Real>(steps: &[Step<T>], rows: &[Vec<f64>]) -> Option<
     let mut per_dof: Vec<f64> = steps
         .iter()
         .zip(rows)
-        .filter(|(s, _)| {
-            matches!(
-                s.status,
-                SampleStatus::Filter(Status::Accepted | Status::Partial | Status::Outlier)
-            )
-        })
+        .filter(|(s, _)| s.status.tested())
         .map(|(s, row)| {
             let present = row.iter().filter(|v| !v.is_nan()).count().max(1);
             s.output.nis.to_f64() / present as f64
@@ -259,7 +276,7 @@ pub fn write_outputs<T: Real, W: Write>(
         let mut row = vec![
             k.to_string(),
             step.status.label(),
-            fmt(o.nis),
+            step.nis_cell(),
             fmt(o.phase),
             fmt(o.phase_var),
             fmt(o.phase_velocity),

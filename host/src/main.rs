@@ -39,7 +39,9 @@ enum Command {
     /// `outlier` (gated: predict only), or, where the update was refused and the predict stands,
     /// `collapsed` (every member predicts the same observation), `rejected` (the innovation
     /// covariance is not positive definite) or `overflow` (the update would overflow the
-    /// state).
+    /// state). `nis` is the sample's normalised innovation squared where it went through the
+    /// innovation test (accepted, partial, outlier) and an empty cell where it did not
+    /// (missing, collapsed, rejected, overflow).
     Infer {
         /// Model file.
         #[arg(long)]
