@@ -273,11 +273,9 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
     let p = filter.params();
     let h = &file.header;
     let (n, e, m) = (h.n as usize, h.e as usize, h.m as usize);
+    let meta = file.metadata.as_ref();
     let mut s = String::new();
-    let name = file
-        .metadata
-        .as_ref()
-        .map_or("(unnamed)".to_string(), |m| m.name.clone());
+    let name = meta.map_or("(unnamed)".to_string(), |m| m.name.clone());
     let _ = writeln!(s, "model        {name} ({})", model.display());
     let _ = writeln!(
         s,
@@ -287,24 +285,50 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         file.bytes.len()
     );
     let _ = writeln!(s, "sizes        N = {n}, E = {e}, M = {m}");
-    if let Some(meta) = file.metadata.as_ref().filter(|m| !m.npy_columns.is_empty()) {
+    let _ = writeln!(
+        s,
+        "rate         {}",
+        meta.map_or("not stored (no metadata)".to_string(), |m| format!(
+            "{} Hz",
+            m.rate_hz
+        ))
+    );
+    if let Some(meta) = meta.filter(|m| !m.npy_columns.is_empty()) {
         let _ = writeln!(s, "npy columns  {}", meta.npy_columns.join(", "));
     }
-    for (g, space) in p.layout.spaces.iter().enumerate() {
-        let names = file.metadata.as_ref().and_then(|m| m.spaces.get(g));
-        let label = names.map_or(format!("space {g}"), |n| n.name.clone());
-        let cols = names.map_or(String::new(), |n| n.columns.join(", "));
-        let _ = writeln!(
-            s,
-            "space        {label:<14} {:<9} {} dofs × {} basis (width {}, centres {}..{}{})  [{cols}]",
-            format!("{:?}", space.role).to_lowercase(),
-            space.dofs,
-            space.basis.count,
-            shortest(space.basis.width),
-            shortest(space.basis.start),
-            shortest(space.basis.end),
-            if space.basis.normalized { ", normalised" } else { "" }
-        );
+    // The space table: each column as wide as its widest entry.
+    let rows: Vec<[String; 4]> = p
+        .layout
+        .spaces
+        .iter()
+        .enumerate()
+        .map(|(g, space)| {
+            let names = meta.and_then(|m| m.spaces.get(g));
+            [
+                names.map_or(format!("space {g}"), |n| n.name.clone()),
+                role_key(space.role).to_string(),
+                format!(
+                    "{} × {} basis (width {}, centres {}..{}{})",
+                    crate::error::count(usize::from(space.dofs), "dof"),
+                    space.basis.count,
+                    shortest(space.basis.width),
+                    shortest(space.basis.start),
+                    shortest(space.basis.end),
+                    if space.basis.normalized {
+                        ", normalised"
+                    } else {
+                        ""
+                    }
+                ),
+                names.map_or(String::new(), |n| format!("[{}]", n.columns.join(", "))),
+            ]
+        })
+        .collect();
+    let width = |i: usize| rows.iter().map(|r| r[i].chars().count()).max().unwrap_or(0);
+    let (w0, w1, w2) = (width(0), width(1), width(2));
+    for [label, role, shape, cols] in &rows {
+        let line = format!("space        {label:<w0$}  {role:<w1$}  {shape:<w2$}  {cols}");
+        let _ = writeln!(s, "{}", line.trim_end());
     }
     match p.layout.lmo_shape() {
         Some((rows, cols, o)) => {
@@ -321,34 +345,90 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
     let r: Vec<String> = p
         .measurement_variance
         .iter()
-        .map(|v| format!("{:.3e}", v.to_f64()))
+        .map(|v| sci(v.to_f64()))
         .collect();
     let _ = writeln!(
         s,
-        "noise        R = [{}], phase-velocity sd {:.3e}/sample",
-        r.join(", "),
-        p.noise.phase_velocity.to_f64()
+        "noise        R = [{}] (measurement variance per observed dof)",
+        r.join(", ")
     );
     let _ = writeln!(
         s,
-        "phase vel    {:.3e} ..= {:.3e} per sample",
-        p.phase_velocity_min.to_f64(),
-        p.phase_velocity_max.to_f64()
+        "process sd   phase {}, phase velocity {}, lmo {} (per sample)",
+        sci(p.noise.phase.to_f64()),
+        sci(p.noise.phase_velocity.to_f64()),
+        sci(p.noise.lmo.to_f64())
+    );
+    let _ = writeln!(
+        s,
+        "phase vel    {} ..= {} per sample",
+        sci(p.phase_velocity_min.to_f64()),
+        sci(p.phase_velocity_max.to_f64())
     );
     let _ = writeln!(s, "gate         {}", p.gate.map_or("off".into(), shortest));
-    let _ = writeln!(s, "fusion       {:?}", p.fusion);
-    let ram = (e * n + e * m + m * n) * T::BYTES;
+    let _ = writeln!(s, "fusion       {}", fusion_key(p.fusion));
+    let _ = writeln!(s, "seed         {}", p.seed);
     let _ = writeln!(
         s,
-        "board RAM    {ram} bytes for the ensemble and scratch (Storage<f{}, {n}, {e}, {m}>)",
-        T::BYTES * 8
+        "not kept     ridge, lmo.ridge, measurement_scale, measurement_floor, dataset: training \
+         only (what they made is in the ensemble and R)"
     );
+    let needs = crate::board::Needs {
+        scalar_bytes: T::BYTES,
+        n,
+        e,
+        m,
+        joints: p
+            .layout
+            .joint()
+            .and_then(|g| p.layout.spaces.get(g))
+            .map(|s| usize::from(s.dofs)),
+        rate_hz: meta.map(|m| m.rate_hz),
+    };
+    match crate::board::verdict(&needs) {
+        Ok(line) => {
+            let _ = writeln!(s, "board image  {line}");
+        }
+        Err((line, changes)) => {
+            let _ = writeln!(s, "board image  {line}");
+            for change in changes {
+                let _ = writeln!(s, "             - {change}");
+            }
+        }
+    }
     let _ = writeln!(
         s,
         "board flash  {} bytes for the model file",
         file.bytes.len()
     );
     Ok(s)
+}
+
+/// A role as the config spells it.
+fn role_key(role: Role) -> &'static str {
+    match role {
+        Role::Observed => "observed",
+        Role::Task => "task",
+        Role::Joint => "joint",
+        Role::Other => "other",
+    }
+}
+
+/// A fusion mode as the config spells it (`filter.fusion`).
+fn fusion_key(fusion: tandem_core::Fusion) -> &'static str {
+    match fusion {
+        tandem_core::Fusion::Diagonal => "diagonal",
+        tandem_core::Fusion::Full => "full",
+    }
+}
+
+/// `v` in scientific notation with 4 significant digits, and 0 as `0`.
+fn sci(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else {
+        format!("{v:.3e}")
+    }
 }
 
 /// `v` as the shortest text that reads back to it in its own scalar (`0.01` for an f32 `0.01`,

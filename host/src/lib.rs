@@ -1,6 +1,7 @@
 //! tandem-host: training, the model file, datasets, evaluation and the `tandem` command line.
 
 pub mod baselines;
+pub mod board;
 pub mod cli;
 pub mod config;
 pub mod datasets;

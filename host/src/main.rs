@@ -58,7 +58,8 @@ enum Command {
         #[arg(long)]
         forecast: Option<usize>,
     },
-    /// Show what is in a model file.
+    /// Show what is in a model file, and whether the shipped board image takes it as is (if
+    /// not, what to change).
     Inspect {
         /// Model file.
         model: PathBuf,

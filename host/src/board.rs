@@ -1,0 +1,130 @@
+//! The shipped board image (`board/`): the sizes it is built with, and whether it takes a model
+//! as is or what to change (for `tandem inspect`). The constants repeat `board/src/main.rs`
+//! and `board/memory.x`; `tests/inspect.rs` checks that they agree.
+
+/// State length N of the image's `Storage<f32, N, E, M>` (the `ur5` size).
+pub const N: usize = 158;
+/// Ensemble size E of the image's storage.
+pub const E: usize = 45;
+/// Observed dofs M of the image's storage.
+pub const M: usize = 3;
+/// Joints the image commands (`JOINTS`): the firmware refuses a model whose joint space has
+/// another number of dofs, or that has none.
+pub const JOINTS: usize = 6;
+/// Rate of the image's loop in Hz (`RATE_HZ`): one filter step per tick, so a model's phase
+/// velocity per sample holds only at the rate it was trained at.
+pub const RATE_HZ: f64 = 120.0;
+/// RAM of the board (`memory.x`: 128 KiB).
+pub const RAM_BYTES: usize = 128 * 1024;
+/// The image's RAM besides the filter storage and the replay's record `TANDEM_OUTPUT`, roughly:
+/// stack and other statics, 36.3 KiB − 30,876 B as `board/size.sh` measured the shipped image.
+pub const OTHER_RAM_BYTES: usize = 6 * 1024;
+
+/// Bytes of `Storage<T, n, e, m>` for a scalar of `scalar_bytes`: the ensemble (e·n), the
+/// innovations (e·m) and the gain (m·n).
+pub fn storage_bytes(scalar_bytes: usize, n: usize, e: usize, m: usize) -> usize {
+    (e * n + e * m + m * n) * scalar_bytes
+}
+
+/// What of a model the shipped image depends on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Needs {
+    /// Bytes of the model's scalar: 4 (f32) or 8 (f64).
+    pub scalar_bytes: usize,
+    /// State length N.
+    pub n: usize,
+    /// Ensemble size E.
+    pub e: usize,
+    /// Observed dofs M.
+    pub m: usize,
+    /// Dofs of the joint space, `None` without one.
+    pub joints: Option<usize>,
+    /// Sample rate of the training demos, `None` when the file does not say.
+    pub rate_hz: Option<f64>,
+}
+
+/// Whether the shipped image takes the model as is: `Ok` with the line saying so, or `Err`
+/// with the line saying it does not and one line per thing to change.
+pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
+    let shipped = format!(
+        "Storage<f32, {N}, {E}, {M}> ({} bytes of RAM), {JOINTS} joints, {RATE_HZ} Hz \
+         (board/src/main.rs)",
+        storage_bytes(4, N, E, M)
+    );
+    let mut changes = Vec::new();
+    if needs.scalar_bytes != 4 {
+        changes.push(format!(
+            "f{}: the board runs f32 models only; retrain with scalar = \"f32\"",
+            needs.scalar_bytes * 8
+        ));
+    }
+    let sizes: Vec<String> = [("N", needs.n, N), ("E", needs.e, E), ("M", needs.m, M)]
+        .iter()
+        .filter(|(_, found, built)| found != built)
+        .map(|(name, found, _)| format!("{name} = {found}"))
+        .collect();
+    if !sizes.is_empty() {
+        let storage = storage_bytes(4, needs.n, needs.e, needs.m);
+        let total = storage + OTHER_RAM_BYTES;
+        let kib = |bytes: usize| bytes as f64 / 1024.0;
+        let room = if total <= RAM_BYTES {
+            format!("of the board's {} KiB", RAM_BYTES / 1024)
+        } else {
+            format!(
+                "more than the board's {} KiB: train fewer members (`ensemble`) or basis functions",
+                RAM_BYTES / 1024
+            )
+        };
+        let recording = if needs.m == M {
+            String::new()
+        } else {
+            format!(" and a recording of {} values per sample", needs.m)
+        };
+        changes.push(format!(
+            "{} (the image: N = {N}, E = {E}, M = {M}): rebuild board/ with {} in \
+             board/src/main.rs{recording}; Storage<f32, {}, {}, {}> then takes {storage} bytes \
+             ({:.1} KiB) of RAM, about {:.0} KiB with the rest of the image, {room}",
+            sizes.join(", "),
+            sizes.join(", "),
+            needs.n,
+            needs.e,
+            needs.m,
+            kib(storage),
+            kib(total),
+        ));
+    }
+    match needs.joints {
+        None => changes.push(format!(
+            "no joint space: the firmware sends the fused joint command and refuses a model \
+             without one (the image commands {JOINTS} joints)"
+        )),
+        Some(j) if j != JOINTS => changes.push(format!(
+            "{j} joints: rebuild board/ with JOINTS = {j} in board/src/main.rs (the image \
+             commands {JOINTS})"
+        )),
+        Some(_) => {}
+    }
+    match needs.rate_hz {
+        Some(rate) if rate != RATE_HZ => changes.push(format!(
+            "trained at {rate} Hz: the image's loop steps the filter at {RATE_HZ} Hz; rebuild \
+             board/ with RATE_HZ = {rate} in board/src/main.rs, or train on {RATE_HZ} Hz demos"
+        )),
+        Some(_) | None => {}
+    }
+    if changes.is_empty() {
+        let rate = if needs.rate_hz.is_none() {
+            format!(", if it was trained on {RATE_HZ} Hz demos (the file does not say its rate)")
+        } else {
+            String::new()
+        };
+        Ok(format!(
+            "the shipped image takes this model as is{rate}: {shipped}; copy it to \
+             board/assets/model.tdm and build"
+        ))
+    } else {
+        Err((
+            format!("the shipped image cannot take this model; it is built for {shipped}:"),
+            changes,
+        ))
+    }
+}

@@ -1,0 +1,152 @@
+//! `tandem inspect` on small trained models: the settings the file keeps (rate, process noise,
+//! seed, fusion in the config's spelling), the training-only keys it does not keep, a space
+//! table aligned to its longest name, and whether the shipped board image takes the model.
+
+use std::path::Path;
+use tandem_host::{board, cli, datasets, train, Config};
+
+/// `configs/ur5.toml` with each `(from, to)` replaced, trained on 6 generated ur5 demos and
+/// saved in `dir`; `tandem inspect`'s text of the file.
+fn inspect_ur5(dir: &Path, edits: &[(&str, &str)]) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut text = std::fs::read_to_string(root.join("configs/ur5.toml")).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "`{from}` not in ur5.toml");
+        text = text.replacen(from, to, 1);
+    }
+    let config = Config::parse(&text, Path::new("ur5-edited.toml")).unwrap();
+    let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 6).unwrap();
+    let path = dir.join("m.tdm");
+    train::train(&data.train, &config)
+        .unwrap()
+        .save(&path)
+        .unwrap();
+    cli::inspect(&path).unwrap()
+}
+
+/// The line of `text` that starts with `key`.
+fn line<'a>(text: &'a str, key: &str) -> &'a str {
+    text.lines()
+        .find(|l| l.starts_with(key))
+        .unwrap_or_else(|| panic!("no `{key}` line in:\n{text}"))
+}
+
+#[test]
+fn inspect_shows_the_stored_settings_and_that_the_ur5_model_fits_the_shipped_board() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = inspect_ur5(dir.path(), &[]);
+    assert_eq!(line(&text, "rate"), "rate         120 Hz");
+    let process = line(&text, "process sd");
+    for part in ["phase 0", "phase velocity ", "lmo 0", "per sample"] {
+        assert!(process.contains(part), "`{part}` not in {process}");
+    }
+    assert_eq!(line(&text, "seed"), "seed         2023");
+    assert_eq!(line(&text, "fusion"), "fusion       diagonal");
+    let kept = line(&text, "not kept");
+    for key in [
+        "ridge",
+        "lmo.ridge",
+        "measurement_scale",
+        "measurement_floor",
+    ] {
+        assert!(kept.contains(key), "`{key}` not in {kept}");
+    }
+    let verdict = line(&text, "board image");
+    assert!(
+        verdict.contains("the shipped image takes this model as is"),
+        "{text}"
+    );
+    assert!(verdict.contains("Storage<f32, 158, 45, 3>"), "{verdict}");
+}
+
+#[test]
+fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = inspect_ur5(
+        dir.path(),
+        &[
+            ("scalar = \"f32\"", "scalar = \"f64\""),
+            ("ensemble = 45", "ensemble = 10"),
+            ("rate_hz = 120", "rate_hz = 60"),
+            ("name = \"object\"", "name = \"baton-orientation-long\""),
+            ("[lmo]", "[filter]\nfusion = \"full\"\n\n[lmo]"),
+        ],
+    );
+    assert_eq!(line(&text, "fusion"), "fusion       full");
+    let verdict = text
+        .split_once("board image")
+        .map(|(_, rest)| rest)
+        .unwrap_or_else(|| panic!("no verdict in:\n{text}"));
+    for part in [
+        "the shipped image cannot take this model",
+        "f64: the board runs f32 models only",
+        "scalar = \"f32\"",
+        "E = 10",
+        "Storage<f32, 158, 10, 3>",
+        "of RAM, about 14 KiB with the rest of the image, of the board's 128 KiB",
+        "60 Hz",
+        "RATE_HZ",
+    ] {
+        assert!(verdict.contains(part), "`{part}` not in:\n{text}");
+    }
+    assert!(!text.contains("Storage<f64"), "{text}");
+    // Every space row has its role, dofs and columns in the same character column.
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("space")).collect();
+    assert_eq!(rows.len(), 3, "{text}");
+    for word in ["dofs", "["] {
+        let at: Vec<usize> = rows
+            .iter()
+            .map(|r| r[..r.find(word).unwrap()].chars().count())
+            .collect();
+        assert!(
+            at.windows(2).all(|w| w[0] == w[1]),
+            "`{word}` at {at:?}:\n{text}"
+        );
+    }
+}
+
+#[test]
+fn inspect_says_a_model_without_a_joint_space_cannot_drive_the_board() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = inspect_ur5(
+        dir.path(),
+        &[
+            (
+                "[[space]]\nname = \"joints\"\nrole = \"joint\"",
+                "[[space]]\nname = \"joints\"\nrole = \"other\"",
+            ),
+            ("[lmo]\norder = 2", ""),
+        ],
+    );
+    let verdict = text.split_once("board image").unwrap().1;
+    assert!(verdict.contains("no joint space"), "{text}");
+}
+
+/// The board's sizes as `inspect` knows them are those `board/` is built with.
+#[test]
+fn the_board_sizes_inspect_checks_against_are_the_board_images() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let main = std::fs::read_to_string(root.join("board/src/main.rs")).unwrap();
+    for (name, value) in [
+        ("N", board::N),
+        ("E", board::E),
+        ("M", board::M),
+        ("JOINTS", board::JOINTS),
+        ("RATE_HZ", board::RATE_HZ as usize),
+    ] {
+        let decl = main
+            .lines()
+            .find(|l| l.starts_with(&format!("const {name}: ")))
+            .unwrap_or_else(|| panic!("no `const {name}` in board/src/main.rs"));
+        assert!(
+            decl.ends_with(&format!(" = {value};")),
+            "{decl}, inspect has {value}"
+        );
+    }
+    assert!(main.contains("Storage<f32, N, E, M>"));
+    let memory = std::fs::read_to_string(root.join("board/memory.x")).unwrap();
+    assert!(
+        memory.contains(&format!("LENGTH = {}K", board::RAM_BYTES / 1024)),
+        "{memory}"
+    );
+}
