@@ -39,7 +39,9 @@ enum Command {
     /// `outlier` (gated: predict only), or, where the update was refused and the predict stands,
     /// `collapsed` (every member predicts the same observation), `rejected` (the innovation
     /// covariance is not positive definite) or `overflow` (the update would overflow the
-    /// state).
+    /// state). `nis` is the sample's normalised innovation squared where it went through the
+    /// innovation test (accepted, partial, outlier) and an empty cell where it did not
+    /// (missing, collapsed, rejected, overflow).
     Infer {
         /// Model file.
         #[arg(long)]
@@ -56,7 +58,8 @@ enum Command {
         #[arg(long)]
         forecast: Option<usize>,
     },
-    /// Show what is in a model file.
+    /// Show what is in a model file, and whether the shipped board image takes it as is (if
+    /// not, what to change).
     Inspect {
         /// Model file.
         model: PathBuf,
