@@ -14,6 +14,23 @@ pub enum Error {
         /// What the OS said.
         source: std::io::Error,
     },
+    /// A path given for output cannot take it: a file where a folder is wanted, a folder
+    /// where a file is, or a folder holding files this tool did not write.
+    #[error("{path}: {message}")]
+    Output {
+        /// The path given.
+        path: PathBuf,
+        /// What it is and what it was wanted for.
+        message: String,
+    },
+    /// A report figure could not be drawn.
+    #[error("{path}: drawing the figure: {message}")]
+    Plot {
+        /// The figure's file.
+        path: PathBuf,
+        /// What the plotting library said.
+        message: String,
+    },
     /// A demo folder holds no demo files.
     #[error("{path}: no demo files (*.csv or *.npy) found")]
     EmptyFolder {

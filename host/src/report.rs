@@ -1,10 +1,47 @@
 //! The report: Markdown with SVG figures drawn by plotters.
+//!
+//! In a figure every series has its own colour; the truth is black, thin and drawn last, on top.
+//! Series whose lines would be drawn on the same pixels are drawn once and named together
+//! (`enkf = fusion`: the same values; `a ≈ b`: within half a pixel of each other at the
+//! figure's scale), so that no line hides another.
 
-use crate::{eval::Evaluation, io::write_atomic, Error, Result};
+use crate::{eval::Evaluation, io::write_atomic, Config, Error, Result};
 use plotters::prelude::*;
-use std::{fmt::Write as _, path::Path};
+use std::{
+    fmt::Write as _,
+    path::{Path, PathBuf},
+};
+use tandem_core::Role;
 
-const COLOURS: [RGBColor; 8] = [
+/// The methods the figures show, the key ones first: lines are drawn from the last of these to
+/// the first, so the key methods lie on top.
+const FOCUS: [&str; 7] = [
+    "fusion",
+    "enkf",
+    "ekf",
+    "ip-task",
+    "ip-joint",
+    "kinematic",
+    "mean",
+];
+
+/// Every file [`write`] may write. Those of them it does not write in a run are removed, so
+/// that a folder written before holds no figure the new `report.md` does not show.
+pub const FILES: [&str; 9] = [
+    "report.md",
+    "observed.svg",
+    "task.svg",
+    "trajectory.svg",
+    "phase.svg",
+    "error-by-fraction.svg",
+    "error-by-fraction-task.svg",
+    "lmo-order.svg",
+    "time.svg",
+];
+
+/// Colours of a figure's series, the truth aside (it is black); a figure with more series
+/// spreads its colours evenly around the hue circle instead.
+const COLOURS: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -13,88 +50,235 @@ const COLOURS: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+    RGBColor(0, 0, 128),
+    RGBColor(128, 0, 0),
 ];
 
-fn plot_err(e: impl std::fmt::Display) -> Error {
-    Error::Usage(format!("plot: {e}"))
+/// Height of the plotting area in pixels, about: the scale at which two lines coincide.
+const PLOT_HEIGHT_PX: f64 = 280.0;
+
+/// The `i`-th of `n` distinct colours.
+fn colour(i: usize, n: usize) -> RGBColor {
+    if n <= COLOURS.len() {
+        return COLOURS[i];
+    }
+    let (r, g, b) = HSLColor(i as f64 / n as f64, 0.7, 0.45).rgb();
+    RGBColor(r, g, b)
 }
 
-/// A line chart of named series over a shared x axis, written as SVG text.
+fn plot_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> Error + '_ {
+    move |e| Error::Plot {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// A point of a line: x, y in the figure's units.
+type Point = (f64, f64);
+
+/// One line of a figure.
+#[derive(Clone, Debug)]
+struct Series {
+    /// The methods (or columns) drawn by this line: more than one when their lines coincide.
+    names: Vec<String>,
+    /// Said after the names in the legend (` phase`).
+    suffix: String,
+    points: Vec<(f64, f64)>,
+    /// The lower and upper bound at each point, drawn as a band about the line.
+    band: Option<Vec<(f64, f64)>>,
+    /// The truth: black, thin, on top.
+    truth: bool,
+    /// Whether the coinciding lines of `names` are the same values (`=`), not only close (`≈`).
+    exact: bool,
+}
+
+impl Series {
+    fn new(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            names: vec![name.into()],
+            suffix: String::new(),
+            points,
+            band: None,
+            truth: false,
+            exact: true,
+        }
+    }
+
+    fn truth(points: Vec<(f64, f64)>) -> Self {
+        Self {
+            truth: true,
+            ..Self::new("truth", points)
+        }
+    }
+
+    fn label(&self) -> String {
+        let join = if self.exact { " = " } else { " ≈ " };
+        format!("{}{}", self.names.join(join), self.suffix)
+    }
+
+    /// The values drawn, bounds included: what must coincide for two series to be one line.
+    fn values(&self) -> impl Iterator<Item = f64> + '_ {
+        let band = self.band.iter().flatten().flat_map(|(lo, hi)| [*lo, *hi]);
+        self.points.iter().flat_map(|(x, y)| [*x, *y]).chain(band)
+    }
+}
+
+/// Merges series that would be drawn on the same pixels (within `tol` everywhere, with the
+/// same band or none) into one, keeping the first's place.
+fn merge_coinciding(series: Vec<Series>, tol: f64) -> Vec<Series> {
+    let mut out: Vec<Series> = Vec::new();
+    for s in series {
+        let same = out.iter_mut().find(|o| {
+            o.truth == s.truth
+                && o.suffix == s.suffix
+                && o.points.len() == s.points.len()
+                && o.band.as_ref().map(Vec::len) == s.band.as_ref().map(Vec::len)
+                && o.values()
+                    .zip(s.values())
+                    .all(|(a, b)| a.to_bits() == b.to_bits() || (a - b).abs() <= tol)
+        });
+        match same {
+            Some(o) => {
+                let exact = o
+                    .values()
+                    .zip(s.values())
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                o.exact &= exact;
+                o.names.extend(s.names);
+            }
+            None => out.push(s),
+        }
+    }
+    out
+}
+
+/// A line chart of named series over a shared x axis, written as SVG text; `path` names the
+/// figure in errors.
 fn line_chart(
+    path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(String, Vec<(f64, f64)>)],
+    series: Vec<Series>,
 ) -> Result<String> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (720, 360)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let points = series
-            .iter()
-            .flat_map(|(_, p)| p.iter())
-            .filter(|(x, y)| x.is_finite() && y.is_finite());
-        let (mut x0, mut x1, mut y0, mut y1) = (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for &(x, y) in points {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
+    let err = plot_err(path);
+    let finite = |(x, y): &(f64, f64)| x.is_finite() && y.is_finite();
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for s in &series {
+        let bounds = s.band.iter().flatten().copied();
+        let ys = s.points.iter().filter(|p| finite(p)).map(|p| p.1);
+        for (x, _) in s.points.iter().filter(|p| finite(p)) {
+            x0 = x0.min(*x);
+            x1 = x1.max(*x);
+        }
+        for y in ys
+            .chain(bounds.flat_map(|(lo, hi)| [lo, hi]))
+            .filter(|y| y.is_finite())
+        {
             y0 = y0.min(y);
             y1 = y1.max(y);
         }
-        if !x0.is_finite() {
-            (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
-        }
-        let pad = ((y1 - y0) * 0.05).max(1e-9);
+    }
+    if !x0.is_finite() || !y0.is_finite() {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let pad = ((y1 - y0) * 0.05).max(1e-9);
+    let series = merge_coinciding(series, (y1 - y0 + 2.0 * pad) / PLOT_HEIGHT_PX / 2.0);
+    // The truth last, on top.
+    let (truth, methods): (Vec<Series>, Vec<Series>) = series.into_iter().partition(|s| s.truth);
+    let n = methods.len();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 360)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(36)
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
-            .map_err(plot_err)?;
+            .map_err(|e| err(&e))?;
         chart
             .configure_mesh()
             .x_desc(x_label)
             .y_desc(y_label)
             .draw()
-            .map_err(plot_err)?;
-        for (i, (name, pts)) in series.iter().enumerate() {
-            let colour = COLOURS[i % COLOURS.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter()
-                        .copied()
-                        .filter(|(x, y)| x.is_finite() && y.is_finite()),
-                    colour.stroke_width(2),
-                ))
-                .map_err(plot_err)?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2))
-                });
+            .map_err(|e| err(&e))?;
+        let styled = methods
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s, colour(i, n), 2))
+            .chain(truth.iter().map(|s| (s, BLACK, 1)));
+        for (s, c, width) in styled {
+            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(finite).collect();
+            let mut banded = false;
+            if let Some(band) = &s.band {
+                let (lower, upper): (Vec<Point>, Vec<Point>) = s
+                    .points
+                    .iter()
+                    .zip(band)
+                    .map(|((x, _), (lo, hi))| ((*x, *lo), (*x, *hi)))
+                    .filter(|(l, u)| finite(l) && finite(u))
+                    .unzip();
+                let outline: Vec<(f64, f64)> =
+                    upper.iter().chain(lower.iter().rev()).copied().collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.15).filled())))
+                    .map_err(|e| err(&e))?;
+                chart
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                    .map_err(|e| err(&e))?;
+                for bound in [upper, lower] {
+                    chart
+                        .draw_series(LineSeries::new(bound, c.mix(0.6).stroke_width(2)))
+                        .map_err(|e| err(&e))?;
+                }
+                banded = true;
+            }
+            let drawn = if banded {
+                chart
+                    .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+                    .map_err(|e| err(&e))?
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, c.stroke_width(width)))
+                    .map_err(|e| err(&e))?
+            };
+            drawn.label(s.label()).legend(move |(x, y)| {
+                let swatch = EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (16, 0)], c.stroke_width(width));
+                if banded {
+                    swatch + Rectangle::new([(0, -5), (16, 5)], c.mix(0.15).filled())
+                } else {
+                    swatch + Rectangle::new([(0, 0), (0, 0)], TRANSPARENT.filled())
+                }
+            });
         }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
     }
     Ok(svg)
 }
 
-/// A bar chart of named values, written as SVG text.
-fn bar_chart(title: &str, y_label: &str, bars: &[(String, f64)]) -> Result<String> {
+/// A bar chart of named values, written as SVG text; `path` names the figure in errors.
+fn bar_chart(path: &Path, title: &str, y_label: &str, bars: &[(String, f64)]) -> Result<String> {
+    let err = plot_err(path);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 360)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
+        root.fill(&WHITE).map_err(|e| err(&e))?;
         let top = bars
             .iter()
             .map(|(_, v)| *v)
@@ -109,7 +293,7 @@ fn bar_chart(title: &str, y_label: &str, bars: &[(String, f64)]) -> Result<Strin
             .x_label_area_size(36)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..bars.len().max(1) as f64, 0.0..top)
-            .map_err(plot_err)?;
+            .map_err(|e| err(&e))?;
         chart
             .configure_mesh()
             .disable_x_mesh()
@@ -124,25 +308,81 @@ fn bar_chart(title: &str, y_label: &str, bars: &[(String, f64)]) -> Result<Strin
             })
             .y_desc(y_label)
             .draw()
-            .map_err(plot_err)?;
+            .map_err(|e| err(&e))?;
         chart
             .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
-                let colour = COLOURS[i % COLOURS.len()];
                 let x = i as f64;
-                Rectangle::new([(x + 0.15, 0.0), (x + 0.85, *v)], colour.filled())
+                Rectangle::new(
+                    [(x + 0.15, 0.0), (x + 0.85, *v)],
+                    colour(i, bars.len()).filled(),
+                )
             }))
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
     }
     Ok(svg)
 }
 
-/// Writes `report.md` and its SVG figures into `dir` (created if missing); returns the path of
-/// the Markdown file.
+/// The unit of a built-in dataset's column, where its generator states one.
+fn column_unit(dataset: &str, column: &str) -> Option<&'static str> {
+    let angle = column.starts_with('q') || column.starts_with("racket_r");
+    match dataset {
+        "ur5" | "iiwa" => Some(if angle { "rad" } else { "m" }),
+        _ => None,
+    }
+}
+
+/// The unit of the columns of every space of `role`, for an axis label: `rad`, `m and rad`, or
+/// `units of y` where the data do not say.
+fn space_unit(config: &Config, role: Role) -> String {
+    let columns: Vec<&str> = config
+        .spaces
+        .iter()
+        .zip(config.roles())
+        .filter(|(_, r)| *r == role)
+        .flat_map(|(s, _)| s.columns.iter().map(String::as_str))
+        .collect();
+    let mut units: Vec<&str> = Vec::new();
+    for c in &columns {
+        match config.dataset.as_deref().and_then(|d| column_unit(d, c)) {
+            Some(u) if !units.contains(&u) => units.push(u),
+            Some(_) => {}
+            None => {
+                let named = match columns.as_slice() {
+                    [one] => one.to_string(),
+                    [first, .., last] => format!("{first}…{last}"),
+                    [] => "the data".to_string(),
+                };
+                return format!("units of {named}");
+            }
+        }
+    }
+    units.sort_unstable_by(|a, b| b.cmp(a));
+    units.join(" and ")
+}
+
+/// Checks before a long run that `dir` can take the report: missing, or a folder.
 ///
 /// # Errors
-/// [`Error::Io`] or a plotting error.
-pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::PathBuf> {
+/// [`Error::Output`] when `dir` is a file (or anything else that is not a folder).
+pub fn check_dir(dir: &Path) -> Result<()> {
+    match std::fs::metadata(dir) {
+        Ok(m) if !m.is_dir() => Err(Error::Output {
+            path: dir.to_path_buf(),
+            message: "is a file, not a folder for the report".into(),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Writes `report.md` and its SVG figures into `dir` (created if missing); returns the path of
+/// the Markdown file. The files of [`FILES`] this run does not write are removed from `dir`,
+/// and no other file is touched.
+///
+/// # Errors
+/// [`Error::Output`] when `dir` is not a folder, [`Error::Io`], or [`Error::Plot`].
+pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
+    check_dir(dir)?;
     std::fs::create_dir_all(dir).map_err(crate::error::io(dir))?;
     let mut md = String::new();
     let _ = writeln!(md, "# tandem report: {}\n", eval.dataset);
@@ -155,23 +395,27 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::Pa
     if !extra.is_empty() {
         let _ = writeln!(md, "{extra}\n");
     }
-    let mut figure = |name: &str, caption: &str, svg: String| -> Result<()> {
-        write_atomic(&dir.join(name), svg.as_bytes())?;
-        let _ = writeln!(md, "## {caption}\n\n![{caption}]({name})\n");
-        Ok(())
-    };
-    let focus: Vec<&str> = [
-        "mean",
-        "fusion",
-        "enkf",
-        "ekf",
-        "ip-task",
-        "ip-joint",
-        "kinematic",
-    ]
-    .into_iter()
-    .filter(|m| eval.traces.contains_key(*m))
-    .collect();
+    let _ = writeln!(
+        md,
+        "In a figure's legend `a = b` names methods whose lines are the same values, drawn \
+         once; `a ≈ b` lines within half a pixel of each other. The truth is the thin black \
+         line.\n"
+    );
+    let mut written: Vec<&str> = vec!["report.md"];
+    let mut figure =
+        |name: &'static str, caption: &str, draw: &dyn Fn(&Path) -> Result<String>| -> Result<()> {
+            let path = dir.join(name);
+            write_atomic(&path, draw(&path)?.as_bytes())?;
+            written.push(name);
+            let _ = writeln!(md, "## {caption}\n\n![{caption}]({name})\n");
+            Ok(())
+        };
+    // Drawn from the last to the first: the key methods on top.
+    let focus: Vec<&str> = FOCUS
+        .into_iter()
+        .rev()
+        .filter(|m| eval.traces.contains_key(*m))
+        .collect();
     if let Some(demo) = &eval.first_test {
         let t = demo.len().max(2) as f64 - 1.0;
         let over_time = |values: &[f64]| -> Vec<(f64, f64)> {
@@ -183,16 +427,24 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::Pa
         };
         // What the robot sees: every observed column of the demo.
         if let Some(config) = &eval.config {
-            let observed: Vec<(String, Vec<(f64, f64)>)> = config
+            let observed: Vec<Series> = config
                 .observed_columns()
                 .iter()
-                .filter_map(|c| Some((c.clone(), over_time(&demo.column(c)?))))
+                .filter_map(|c| Some(Series::new(c.clone(), over_time(&demo.column(c)?))))
                 .collect();
             if !observed.is_empty() {
                 figure(
                     "observed.svg",
                     "The observed partner (first test demo), every observed column",
-                    line_chart("observed", "fraction of the demo", "value", &observed)?,
+                    &|p| {
+                        line_chart(
+                            p,
+                            "observed",
+                            "fraction of the demo",
+                            "value",
+                            observed.clone(),
+                        )
+                    },
                 )?;
             }
         }
@@ -201,86 +453,105 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::Pa
             (false, "task", "task.svg"),
             (true, "joint", "trajectory.svg"),
         ] {
-            let mut series = Vec::new();
-            if let Some(truth) = crate::eval::first_truth(eval, joint) {
-                series.push(("truth".to_string(), over_time(&truth)));
-            } else {
+            let Some(truth) = crate::eval::first_truth(eval, joint) else {
                 continue;
-            }
+            };
+            let mut series = Vec::new();
             for m in &focus {
                 let tr = &eval.traces[*m];
                 let values = if joint { &tr.joint } else { &tr.task };
                 if values.first().is_some_and(|v| !v.is_empty()) {
                     let first: Vec<f64> = values.iter().map(|v| v[0]).collect();
-                    series.push((m.to_string(), over_time(&first)));
+                    series.push(Series::new(*m, over_time(&first)));
                 }
             }
+            series.push(Series::truth(over_time(&truth)));
             figure(
                 file,
                 &format!("First {name} dof of the first test demo: truth and each method"),
-                line_chart(
-                    &format!("{name} space, first dof"),
-                    "fraction of the demo",
-                    "value",
-                    &series,
-                )?,
+                &|p| {
+                    line_chart(
+                        p,
+                        &format!("{name} space, first dof"),
+                        "fraction of the demo",
+                        "value",
+                        series.clone(),
+                    )
+                },
             )?;
         }
 
         let mut phase = Vec::new();
         for m in focus.iter().filter(|m| !eval.traces[**m].phase.is_empty()) {
             let tr = &eval.traces[*m];
-            phase.push((
-                format!("{m} phase"),
-                tr.phase
-                    .iter()
-                    .enumerate()
-                    .map(|(k, p)| (k as f64 / t, *p))
-                    .collect(),
-            ));
-            if !tr.phase_sd.iter().all(|v| *v == 0.0) {
-                phase.push((
-                    format!("{m} ±2σ"),
+            let mut s = Series::new(*m, over_time(&tr.phase));
+            s.suffix = " phase".into();
+            if tr.phase_sd.len() == tr.phase.len() && !tr.phase_sd.iter().all(|v| *v == 0.0) {
+                s.suffix = " phase, ±2σ band".into();
+                s.band = Some(
                     tr.phase
                         .iter()
                         .zip(&tr.phase_sd)
-                        .enumerate()
-                        .map(|(k, (p, s))| (k as f64 / t, p + 2.0 * s))
+                        .map(|(p, sd)| (p - 2.0 * sd, p + 2.0 * sd))
                         .collect(),
-                ));
+                );
             }
+            phase.push(s);
         }
-        phase.push(("true phase".into(), vec![(0.0, 0.0), (1.0, 1.0)]));
+        let truth: Vec<f64> = (0..demo.len()).map(|k| k as f64 / t).collect();
+        phase.push(Series {
+            names: vec!["true phase".into()],
+            ..Series::truth(over_time(&truth))
+        });
         figure(
             "phase.svg",
-            "Phase estimate and its spread over the first test demo",
-            line_chart("phase", "fraction of the demo", "phase", &phase)?,
+            "Phase estimate and its ±2σ band over the first test demo",
+            &|p| line_chart(p, "phase", "fraction of the demo", "phase", phase.clone()),
         )?;
     }
-    let fraction: Vec<(String, Vec<(f64, f64)>)> = eval
-        .error_by_fraction
-        .iter()
-        .filter(|(m, _)| focus.contains(&m.as_str()))
-        .map(|(m, v)| {
-            (
-                m.clone(),
-                v.iter()
+    // A method's command is its joint estimate, else its task estimate: one figure per space,
+    // so that one axis never holds two spaces' errors.
+    for (role, name, file) in [
+        (Role::Joint, "joint", "error-by-fraction.svg"),
+        (Role::Task, "task", "error-by-fraction-task.svg"),
+    ] {
+        let fraction: Vec<Series> = focus
+            .iter()
+            .filter(|m| eval.traces[**m].joint.is_empty() == (role == Role::Task))
+            .filter_map(|m| {
+                let v = eval.error_by_fraction.get(*m)?;
+                let points = v
+                    .iter()
                     .enumerate()
                     .map(|(i, e)| ((i as f64 + 0.5) / 10.0, *e))
-                    .collect(),
-            )
-        })
-        .collect();
-    figure(
-        "error-by-fraction.svg",
-        "Command error (MAE per dof) against the fraction of the demo observed",
-        line_chart(
-            "error vs fraction observed",
-            "fraction observed",
-            "MAE",
-            &fraction,
-        )?,
-    )?;
+                    .collect();
+                Some(Series::new(*m, points))
+            })
+            .collect();
+        if fraction.is_empty() {
+            continue;
+        }
+        let unit = eval
+            .config
+            .as_ref()
+            .map_or_else(|| "units of the data".into(), |c| space_unit(c, role));
+        figure(
+            file,
+            &format!(
+                "Command error in {name} space (MAE per dof, {unit}) against the fraction of \
+                 the demo observed, for the methods commanding that space"
+            ),
+            &|p| {
+                line_chart(
+                    p,
+                    &format!("{name}-space command error vs fraction observed"),
+                    "fraction observed",
+                    &format!("{name} MAE per dof ({unit})"),
+                    fraction.clone(),
+                )
+            },
+        )?;
+    }
     let orders: Vec<(f64, f64)> = (1..=5)
         .filter_map(|o| {
             let key = format!("fusion-o{o}");
@@ -293,14 +564,27 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::Pa
         })
         .collect();
     if orders.len() > 1 {
-        let mut s = vec![("fusion".to_string(), orders)];
+        let mut s = Vec::new();
         if let Some(k) = eval.methods.get("kinematic").and_then(|m| m.joint_mae) {
-            s.push(("kinematic".into(), vec![(1.0, k), (5.0, k)]));
+            s.push(Series::new("kinematic", vec![(1.0, k), (5.0, k)]));
         }
+        s.push(Series::new("fusion", orders));
+        let unit = eval.config.as_ref().map_or_else(
+            || "units of the data".into(),
+            |c| space_unit(c, Role::Joint),
+        );
         figure(
             "lmo-order.svg",
             "Joint MAE against the LMO order (paper Fig. 7)",
-            line_chart("LMO order", "order o", "joint MAE", &s)?,
+            &|p| {
+                line_chart(
+                    p,
+                    "LMO order",
+                    "order o",
+                    &format!("joint MAE ({unit})"),
+                    s.clone(),
+                )
+            },
         )?;
     }
     let timing: Vec<String> = eval
@@ -317,11 +601,25 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<std::path::Pa
         figure(
             "time.svg",
             "Time per step of each method (median, this machine; paper Fig. 9 and Table 5)",
-            bar_chart("time per step", "µs", &bars)?,
+            &|p| bar_chart(p, "time per step", "µs", &bars),
         )?;
         let _ = writeln!(md, "| method | µs |\n|---|---|\n{}\n", timing.join("\n"));
     }
     let path = dir.join("report.md");
     write_atomic(&path, md.as_bytes())?;
+    remove_stale(dir, &written)?;
     Ok(path)
+}
+
+/// Removes from `dir` the files of [`FILES`] not in `written`: figures of an earlier report that
+/// this one does not show.
+fn remove_stale(dir: &Path, written: &[&str]) -> Result<()> {
+    for name in FILES.iter().filter(|n| !written.contains(n)) {
+        let path = dir.join(name);
+        match std::fs::symlink_metadata(&path) {
+            Ok(m) if m.is_file() => std::fs::remove_file(&path).map_err(crate::error::io(path))?,
+            _ => {}
+        }
+    }
+    Ok(())
 }
