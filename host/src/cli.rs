@@ -426,6 +426,52 @@ pub fn eval(
     result
 }
 
+/// Checks `tandem eval`'s output paths before the evaluation, so that an unusable one is found
+/// in a moment, not after the whole run: `--json` must be a file (or not there yet) in a folder
+/// that exists, `--report` a folder (or not there yet).
+///
+/// # Errors
+/// [`Error::Output`] naming the path and what is wrong with it.
+pub fn check_eval_outputs(json: Option<&Path>, report: Option<&Path>) -> Result<()> {
+    if let Some(path) = json {
+        if path.is_dir() {
+            return Err(Error::Output {
+                path: path.to_path_buf(),
+                message: "is a folder, not a file for the JSON figures".into(),
+            });
+        }
+        let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+        if let Some(parent) = parent.filter(|p| !p.is_dir()) {
+            return Err(Error::Output {
+                path: path.to_path_buf(),
+                message: format!("folder {} does not exist", parent.display()),
+            });
+        }
+    }
+    report.map_or(Ok(()), crate::report::check_dir)
+}
+
+/// `tandem dataset`: generate a built-in dataset and write it as CSV into `dir`; returns the
+/// line to print. `dir`'s train and test folders may hold this dataset's demos from an earlier
+/// run (rewritten) and files that are not demos (kept), but no other demo files
+/// ([`crate::datasets::check_out`]); that is checked before generating.
+///
+/// # Errors
+/// [`Error::Usage`] for an unknown dataset, [`Error::Output`] for a folder that cannot take
+/// it, [`Error::Io`].
+pub fn dataset(name: &str, dir: &Path, seed: u64) -> Result<String> {
+    crate::datasets::check_out(name, dir)?;
+    let data = crate::datasets::generate(name, seed).map_err(|e| Error::Usage(e.to_string()))?;
+    crate::datasets::write_csv(&data, dir)?;
+    Ok(format!(
+        "{}: {} train + {} test demos in {}",
+        name,
+        data.train.len(),
+        data.test.len(),
+        dir.display()
+    ))
+}
+
 /// How many demos `tandem demo` generates: three quarters train and the rest are held out, and
 /// training needs two demos to spread an ensemble (one collapses it); beyond 1000 the run
 /// takes hours.

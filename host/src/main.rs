@@ -1,6 +1,5 @@
 //! The `tandem` command line. Exit codes: 0 success, 2 usage, 1 any other failure.
 
-use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::{
     io::Write,
@@ -201,6 +200,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             seed,
         } => {
             let config = cli::load_config(&config)?;
+            cli::check_eval_outputs(json.as_deref(), report.as_deref())?;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
             write!(out, "{}", tandem_host::eval::table(&eval))?;
             if let Some(path) = json {
@@ -217,18 +217,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             out: dir,
             seed,
         } => {
-            let data = tandem_host::datasets::generate(&name, seed)
-                .map_err(|e| tandem_host::Error::Usage(e.to_string()))?;
-            tandem_host::datasets::write_csv(&data, &dir)
-                .with_context(|| format!("writing {}", dir.display()))?;
-            writeln!(
-                out,
-                "{}: {} train + {} test demos in {}",
-                name,
-                data.train.len(),
-                data.test.len(),
-                dir.display()
-            )?;
+            writeln!(out, "{}", cli::dataset(&name, &dir, seed)?)?;
         }
         Command::Bench {
             model,

@@ -20,7 +20,7 @@ mod motion;
 mod random;
 pub(crate) mod ur5;
 
-use crate::Demo;
+use crate::{Demo, Error, Result};
 use std::{
     fs,
     io::{self, BufWriter, Write},
@@ -119,36 +119,118 @@ fn assemble(s: &Spec, seed: u64, demos: usize) -> Dataset {
     }
 }
 
-/// Writes every demo as `dir/train/<demo name>.csv` or `dir/test/<demo name>.csv`: a header row
-/// of column names, then one row per sample with each value printed so that it parses back to
-/// the same bits.
+/// Whether the file `name` is one [`write_csv`] writes for dataset `dataset`: `<dataset>-NNN.csv`.
+fn is_own_demo(dataset: &str, name: &str) -> bool {
+    name.strip_prefix(dataset)
+        .and_then(|n| n.strip_prefix('-'))
+        .and_then(|n| n.strip_suffix(".csv"))
+        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Checks that `dir` can take dataset `name`: it is a folder or not there yet, and its `train`
+/// and `test` folders hold no demo files (`*.csv`, `*.npy`: what `tandem train` reads) but
+/// this dataset's own, so that another dataset's demos (or the user's) would not be mixed in.
+/// Other files are no concern.
 ///
 /// # Errors
-/// Any I/O error creating the folders or writing a file.
-pub fn write_csv(dataset: &Dataset, dir: &Path) -> io::Result<()> {
-    for (split, demos) in [("train", &dataset.train), ("test", &dataset.test)] {
+/// [`Error::Usage`] for an unknown dataset; [`Error::Output`] naming the folder and a file
+/// that is in the way; [`Error::Io`] if a folder cannot be read.
+pub fn check_out(name: &str, dir: &Path) -> Result<()> {
+    spec(name).map_err(|e| Error::Usage(e.to_string()))?;
+    let not_folder = |path: &Path| Error::Output {
+        path: path.to_path_buf(),
+        message: "is a file, not a folder for the dataset".into(),
+    };
+    if dir.exists() && !dir.is_dir() {
+        return Err(not_folder(dir));
+    }
+    for split in ["train", "test"] {
         let folder = dir.join(split);
-        fs::create_dir_all(&folder)?;
-        for demo in demos {
-            let mut out =
-                BufWriter::new(fs::File::create(folder.join(format!("{}.csv", demo.name)))?);
-            writeln!(out, "{}", demo.columns.join(","))?;
-            for row in &demo.samples {
-                let mut first = true;
-                for v in row {
-                    if !first {
-                        out.write_all(b",")?;
-                    }
-                    first = false;
-                    // `{}` of an f64 is the shortest text that parses back to the same value.
-                    write!(out, "{v}")?;
-                }
-                out.write_all(b"\n")?;
+        if !folder.exists() {
+            continue;
+        }
+        if !folder.is_dir() {
+            return Err(not_folder(&folder));
+        }
+        let mut foreign: Vec<String> = Vec::new();
+        for entry in fs::read_dir(&folder).map_err(crate::error::io(&folder))? {
+            let entry = entry.map_err(crate::error::io(&folder))?;
+            let file = entry.file_name().to_string_lossy().into_owned();
+            let demo = Path::new(&file)
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("csv") || e.eq_ignore_ascii_case("npy"));
+            if demo && !is_own_demo(name, &file) {
+                foreign.push(file);
             }
-            out.flush()?;
+        }
+        foreign.sort();
+        if let Some(first) = foreign.first() {
+            let what = match foreign.len() - 1 {
+                0 => format!("{first}, not a {name} demo"),
+                n => format!(
+                    "{first} and {} more, not {name} demos",
+                    crate::error::count(n, "file")
+                ),
+            };
+            return Err(Error::Output {
+                path: folder,
+                message: format!(
+                    "holds {what}: `tandem train` would read them with it; give an empty \
+                     folder or one this command wrote for {name}"
+                ),
+            });
         }
     }
     Ok(())
+}
+
+/// Writes every demo as `dir/train/<demo name>.csv` or `dir/test/<demo name>.csv`: a header row
+/// of column names, then one row per sample with each value printed so that it parses back to
+/// the same bits. This dataset's demo files of an earlier run that this one does not write are
+/// removed; other files are kept.
+///
+/// # Errors
+/// What [`check_out`] finds; an I/O error creating the folders or writing a file.
+pub fn write_csv(dataset: &Dataset, dir: &Path) -> Result<()> {
+    check_out(dataset.name, dir)?;
+    for (split, demos) in [("train", &dataset.train), ("test", &dataset.test)] {
+        let folder = dir.join(split);
+        fs::create_dir_all(&folder).map_err(crate::error::io(&folder))?;
+        let mut written = Vec::with_capacity(demos.len());
+        for demo in demos {
+            let file = format!("{}.csv", demo.name);
+            let path = folder.join(&file);
+            write_demo(demo, &path).map_err(crate::error::io(&path))?;
+            written.push(file);
+        }
+        for entry in fs::read_dir(&folder).map_err(crate::error::io(&folder))? {
+            let entry = entry.map_err(crate::error::io(&folder))?;
+            let file = entry.file_name().to_string_lossy().into_owned();
+            if is_own_demo(dataset.name, &file) && !written.contains(&file) {
+                let path = entry.path();
+                fs::remove_file(&path).map_err(crate::error::io(&path))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn write_demo(demo: &Demo, path: &Path) -> io::Result<()> {
+    let mut out = BufWriter::new(fs::File::create(path)?);
+    writeln!(out, "{}", demo.columns.join(","))?;
+    for row in &demo.samples {
+        let mut first = true;
+        for v in row {
+            if !first {
+                out.write_all(b",")?;
+            }
+            first = false;
+            // `{}` of an f64 is the shortest text that parses back to the same value.
+            write!(out, "{v}")?;
+        }
+        out.write_all(b"\n")?;
+    }
+    out.flush()
 }
 
 /// A demo from its generator's parts.
