@@ -17,8 +17,9 @@ pub const RATE_HZ: f64 = 120.0;
 /// RAM of the board (`memory.x`: 128 KiB).
 pub const RAM_BYTES: usize = 128 * 1024;
 /// The image's RAM besides the filter storage and the replay's record `TANDEM_OUTPUT`, roughly:
-/// stack and other statics, 36.3 KiB − 30,876 B as `board/size.sh` measured the shipped image.
-pub const OTHER_RAM_BYTES: usize = 6 * 1024;
+/// stack and other statics, 37,472 B − 30,876 B as `board/size.sh` measured the shipped image
+/// (RAM without `TANDEM_OUTPUT`, with the stack's high-water mark).
+pub const OTHER_RAM_BYTES: usize = 6_596;
 
 /// Bytes of `Storage<T, n, e, m>` for a scalar of `scalar_bytes`: the ensemble (e·n), the
 /// innovations (e·m) and the gain (m·n).

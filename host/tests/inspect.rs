@@ -83,7 +83,7 @@ fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
         "scalar = \"f32\"",
         "E = 10",
         "Storage<f32, 158, 10, 3>",
-        "of RAM, about 14 KiB with the rest of the image, of the board's 128 KiB",
+        "of RAM, about 15 KiB with the rest of the image, of the board's 128 KiB",
         "60 Hz",
         "RATE_HZ",
     ] {
