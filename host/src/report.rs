@@ -25,7 +25,7 @@ const FOCUS: [&str; 7] = [
     "mean",
 ];
 
-/// Every file [`write`] may write. Those of them it does not write in a run are removed, so
+/// Every file [`write()`] may write. Those of them it does not write in a run are removed, so
 /// that a folder written before holds no figure the new `report.md` does not show.
 pub const FILES: [&str; 9] = [
     "report.md",
