@@ -365,6 +365,8 @@ pub fn evaluate(
             ));
         }
     }
+    // The EnKF's trace of every test demo: the kinematic baseline maps its task estimates.
+    let mut enkf_traces = Vec::with_capacity(streams.len());
     for (name, model, command) in &runs {
         progress(name);
         let mut avg = Averages::default();
@@ -384,13 +386,16 @@ pub fn evaluate(
             if let Some(fc) = fc {
                 avg.forecast_rmse.push(fc);
             }
+            if name == "enkf" {
+                enkf_traces.push(trace.clone());
+            }
             if i == 0 {
                 eval.traces.insert(name.clone(), trace);
             }
         }
         eval.record(name, avg);
     }
-    run_baselines(config, &model, &streams, &mut eval)?;
+    run_baselines(config, &model, &streams, &enkf_traces, &mut eval)?;
     // The training-mean trajectory: what a robot does with no observation at all.
     let mut avg = Averages::default();
     for (i, (s, demo)) in streams.iter().zip(test_demos).enumerate() {
@@ -414,6 +419,7 @@ fn run_baselines(
     config: &Config,
     model: &Model,
     streams: &[Streams],
+    enkf_traces: &[Trace],
     eval: &mut Evaluation,
 ) -> Result<()> {
     use crate::baselines::{Ekf, Ip};
@@ -477,7 +483,7 @@ fn run_baselines(
         eval.record(name, avg);
     }
 
-    run_kinematic(config, model, streams, eval)
+    run_kinematic(config, streams, enkf_traces, eval)
 }
 
 /// The arm of a built-in robot dataset and its columns: the flange pose (position, then the
@@ -576,14 +582,14 @@ fn kinematic_plan(config: &Config, robot: &Robot) -> std::result::Result<Kinemat
     Ok(KinematicPlan { task, joints })
 }
 
-/// The kinematic mapping (eq. 3–4) of the EnKF's task estimate through the robot's Jacobian,
-/// for the robot datasets. Values are handed to the arm in its own joint and pose order, found
-/// by column name; a model whose spaces do not fit the arm is recorded in
-/// [`Evaluation::skipped`].
+/// The kinematic mapping (eq. 3–4) of the EnKF's task estimate (`enkf_traces`, one per test
+/// demo, as `evaluate` ran them) through the robot's Jacobian, for the robot datasets. Values
+/// are handed to the arm in its own joint and pose order, found by column name; a model whose
+/// spaces do not fit the arm is recorded in [`Evaluation::skipped`].
 fn run_kinematic(
     config: &Config,
-    model: &Model,
     streams: &[Streams],
+    enkf_traces: &[Trace],
     eval: &mut Evaluation,
 ) -> Result<()> {
     const NAME: &str = "kinematic";
@@ -600,12 +606,7 @@ fn run_kinematic(
     let rows = plan.task.len();
     let pick = |v: &[f64], at: &[usize]| at.iter().map(|&i| v[i]).collect::<Vec<f64>>();
     let mut avg = Averages::default();
-    for (i, s) in streams.iter().enumerate() {
-        let (trace, _, _) = if config.scalar == "f64" {
-            run_filter::<f64>(model, s, Command::Joint, None)?
-        } else {
-            run_filter::<f32>(model, s, Command::Joint, None)?
-        };
+    for (i, (s, trace)) in streams.iter().zip(enkf_traces).enumerate() {
         let q0 = trace
             .joint
             .first()
@@ -632,7 +633,7 @@ fn run_kinematic(
         let kin = Trace {
             phase: Vec::new(),
             phase_sd: Vec::new(),
-            task: trace.task,
+            task: trace.task.clone(),
             joint,
         };
         avg.add_trace(&kin, s);
