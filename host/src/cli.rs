@@ -124,12 +124,9 @@ fn infer_in<T: Real>(
         path: model.to_path_buf(),
         message: "no column names in this model file".into(),
     })?;
+    // The names fit the layout: `ModelFile::from_bytes` checked them.
     let mut filter: HostFilter<T> = file.filter(model)?;
     let layout = filter.layout().clone();
-    meta.check(&layout).map_err(|message| Error::Metadata {
-        path: model.to_path_buf(),
-        message,
-    })?;
     let observed = meta.observed_columns(&layout);
     let demo = read_input(input, model, meta, &observed)?;
     let rows = infer::observed_rows(&demo, &observed, input)?;

@@ -238,13 +238,25 @@ impl ModelFile {
             header,
             metadata,
         };
-        // Decode once in full so every error shows up here, not at the first step.
+        // Decode once in full so every error shows up here, not at the first step, names that
+        // do not fit the layout included (every command pairs names with spaces and dofs).
         if file.header.scalar == 8 {
-            file.filter::<f64>(path)?;
+            file.check_names(file.filter::<f64>(path)?.layout(), path)?;
         } else {
-            file.filter::<f32>(path)?;
+            file.check_names(file.filter::<f32>(path)?.layout(), path)?;
         }
         Ok(file)
+    }
+
+    /// [`Metadata::check`] of the file's names, if it has any, against `layout`.
+    fn check_names<T: Real>(&self, layout: &Layout<T>, path: &Path) -> Result<()> {
+        match &self.metadata {
+            Some(meta) => meta.check(layout).map_err(|message| Error::Metadata {
+                path: path.to_path_buf(),
+                message,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// A filter on the file in scalar `T` (which must be the file's).
@@ -306,6 +318,22 @@ mod tests {
             meta.check(&crate::train::layout(&one)),
             Err("space 0 (`taker`) names 3 columns, the model's space has 1 dof".into())
         );
+    }
+
+    #[test]
+    fn a_file_whose_names_do_not_fit_its_layout_is_refused_at_load() {
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let mut model = crate::train(&data.train, &config).unwrap();
+        ModelFile::from_bytes(model.file_bytes().unwrap(), Path::new("m.tdm")).unwrap();
+        // The names written come from the config: one column short of the layout's dofs.
+        model.config.spaces[1].columns.push("extra".into());
+        let Err(err) = ModelFile::from_bytes(model.file_bytes().unwrap(), Path::new("m.tdm"))
+        else {
+            panic!("names that do not fit the layout were accepted at load");
+        };
+        assert!(matches!(err, Error::Metadata { .. }), "{err}");
+        assert!(err.to_string().contains("names 2 columns"), "{err}");
     }
 
     #[test]
