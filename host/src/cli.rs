@@ -9,36 +9,6 @@ use crate::{
 use std::{fmt::Write as _, io::Write, path::Path};
 use tandem_core::{Real, Role};
 
-/// The config a `--config` argument names: a file, or the name of a built-in config when no
-/// file of that name exists or a folder has it (a folder is never a config).
-///
-/// # Errors
-/// As [`Config::load`]; [`Error::Config`] listing the built-in names for a path that is
-/// neither a file nor a built-in name.
-pub fn load_config(path: &Path) -> Result<Config> {
-    let built_in = crate::config::BUILT_IN
-        .iter()
-        .find(|(n, _)| Path::new(n) == path);
-    if path.is_dir() {
-        if let Some((name, _)) = built_in {
-            return Config::built_in(name);
-        }
-    }
-    if path.is_file() || built_in.is_some() {
-        return Config::load(path);
-    }
-    let names: Vec<&str> = crate::config::BUILT_IN.iter().map(|(n, _)| *n).collect();
-    let what = if path.is_dir() {
-        "a folder, not a config file"
-    } else {
-        "no such file"
-    };
-    Err(Error::Config {
-        path: path.to_path_buf(),
-        message: format!("{what}, nor a built-in config ({})", names.join(", ")),
-    })
-}
-
 /// `tandem train`: read, train, write atomically; returns the summary text.
 ///
 /// # Errors

@@ -202,15 +202,26 @@ pub const BUILT_IN: [(&str, &str); 5] = [
 
 impl Config {
     /// Reads a config file, or a built-in config when `path` names one (`ur5`, …) and is not a
-    /// file.
+    /// file (a folder named like a built-in config does not hide it).
     ///
     /// # Errors
-    /// [`Error::Io`], or [`Error::Config`] naming the key that is malformed or out of range.
+    /// [`Error::Io`]; [`Error::Config`] naming the key that is malformed or out of range, or
+    /// listing the built-in names for a path that is neither a file nor one of them.
     pub fn load(path: &Path) -> Result<Self> {
-        if !path.exists() {
+        if !path.is_file() {
             if let Some((name, text)) = BUILT_IN.iter().find(|(n, _)| Path::new(n) == path) {
                 return Self::parse(text, Path::new(&format!("<built-in {name}>")));
             }
+            let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
+            let what = if path.is_dir() {
+                "a folder, not a config file"
+            } else {
+                "no such file"
+            };
+            return Err(Error::Config {
+                path: path.to_path_buf(),
+                message: format!("{what}, nor a built-in config ({})", names.join(", ")),
+            });
         }
         let text = std::fs::read_to_string(path).map_err(crate::error::io(path))?;
         Self::parse(&text, path)

@@ -6,7 +6,7 @@ use std::{
     path::{Path, PathBuf},
     process::ExitCode,
 };
-use tandem_host::cli;
+use tandem_host::{cli, Config};
 
 /// Learn how a robot should respond to a person from demonstrations; run it live.
 #[derive(Parser, Debug)]
@@ -175,7 +175,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             demos,
             out: path,
         } => {
-            let config = cli::load_config(&config)?;
+            let config = Config::load(&config)?;
             let summary = cli::train(&config, &demos, &path)?;
             write!(out, "{summary}")?;
         }
@@ -202,7 +202,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             forecast,
             seed,
         } => {
-            let config = cli::load_config(&config)?;
+            let config = Config::load(&config)?;
             cli::check_eval_outputs(json.as_deref(), report.as_deref())?;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
             write!(out, "{}", tandem_host::eval::table(&eval))?;
@@ -230,7 +230,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             ensemble,
             json,
         } => {
-            let mut config = config.map(|c| cli::load_config(&c)).transpose()?;
+            let mut config = config.map(|c| Config::load(&c)).transpose()?;
             if let (Some(config), Some(e)) = (config.as_mut(), ensemble) {
                 config.ensemble = Some(usize::from(e));
             }
