@@ -84,12 +84,7 @@ pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Res
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io(dir))?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| {
-            let hidden = p
-                .file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with('.'));
-            !hidden && (has_extension(p, "csv") || has_extension(p, "npy"))
-        })
+        .filter(|p| is_demo_file(p))
         .collect();
     paths.sort();
     if paths.is_empty() {
@@ -111,6 +106,15 @@ pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Res
         .iter()
         .map(|p| read_demo(p, NpyColumns::Config(npy_columns), Cells::Required, wanted))
         .collect()
+}
+
+/// Whether [`read_folder`] takes `path` for a demo: a `.csv` or `.npy` file, in any case, whose
+/// name does not start with `.` (hidden files such as macOS's `._demo_001.csv`).
+pub(crate) fn is_demo_file(path: &Path) -> bool {
+    let hidden = path
+        .file_name()
+        .is_some_and(|n| n.to_string_lossy().starts_with('.'));
+    !hidden && (has_extension(path, "csv") || has_extension(path, "npy"))
 }
 
 /// Whether `path` ends in `.ext`, in any case.

@@ -128,9 +128,9 @@ fn is_own_demo(dataset: &str, name: &str) -> bool {
 }
 
 /// Checks that `dir` can take dataset `name`: it is a folder or not there yet, and its `train`
-/// and `test` folders hold no demo files (`*.csv`, `*.npy`: what `tandem train` reads) but
-/// this dataset's own, so that another dataset's demos (or the user's) would not be mixed in.
-/// Other files are no concern.
+/// and `test` folders hold no demo files (`*.csv`, `*.npy` in any case, not hidden: what
+/// `tandem train` reads, by the same test) but this dataset's own, so that another dataset's
+/// demos (or the user's) would not be mixed in. Other files are no concern.
 ///
 /// # Errors
 /// [`Error::Usage`] for an unknown dataset; [`Error::Output`] naming the folder and a file
@@ -156,10 +156,7 @@ pub fn check_out(name: &str, dir: &Path) -> Result<()> {
         for entry in fs::read_dir(&folder).map_err(crate::error::io(&folder))? {
             let entry = entry.map_err(crate::error::io(&folder))?;
             let file = entry.file_name().to_string_lossy().into_owned();
-            let demo = Path::new(&file)
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("csv") || e.eq_ignore_ascii_case("npy"));
-            if demo && !is_own_demo(name, &file) {
+            if crate::io::is_demo_file(&entry.path()) && !is_own_demo(name, &file) {
                 foreign.push(file);
             }
         }
