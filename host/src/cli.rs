@@ -1,6 +1,8 @@
 //! What each `tandem` command does, as functions the tests call too.
 
 use crate::{
+    config::{fusion_key, role_key},
+    error::sci,
     infer,
     io::{read_demo, read_folder, write_atomic, Cells, NpyColumns},
     model::{HostFilter, Metadata, ModelFile},
@@ -369,33 +371,6 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         file.bytes.len()
     );
     Ok(s)
-}
-
-/// A role as the config spells it.
-fn role_key(role: Role) -> &'static str {
-    match role {
-        Role::Observed => "observed",
-        Role::Task => "task",
-        Role::Joint => "joint",
-        Role::Other => "other",
-    }
-}
-
-/// A fusion mode as the config spells it (`filter.fusion`).
-fn fusion_key(fusion: tandem_core::Fusion) -> &'static str {
-    match fusion {
-        tandem_core::Fusion::Diagonal => "diagonal",
-        tandem_core::Fusion::Full => "full",
-    }
-}
-
-/// `v` in scientific notation with 4 significant digits, and 0 as `0`.
-fn sci(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else {
-        format!("{v:.3e}")
-    }
 }
 
 /// `v` as the shortest text that reads back to it in its own scalar (`0.01` for an f32 `0.01`,

@@ -523,26 +523,53 @@ fn check_basis(s: &SpaceConfig) -> std::result::Result<(), String> {
     Ok(())
 }
 
-fn parse_role(s: &str) -> std::result::Result<Role, String> {
-    match s {
-        "observed" => Ok(Role::Observed),
-        "task" => Ok(Role::Task),
-        "joint" => Ok(Role::Joint),
-        "other" => Ok(Role::Other),
-        _ => Err(format!(
-            "role = \"{s}\": must be \"observed\", \"task\", \"joint\" or \"other\""
-        )),
+/// The config's spelling of each role (`space.role`), both ways.
+const ROLES: [(&str, Role); 4] = [
+    ("observed", Role::Observed),
+    ("task", Role::Task),
+    ("joint", Role::Joint),
+    ("other", Role::Other),
+];
+
+/// The config's spelling of each fusion mode (`filter.fusion`), both ways.
+const FUSIONS: [(&str, Fusion); 2] = [("diagonal", Fusion::Diagonal), ("full", Fusion::Full)];
+
+/// `role` as a config spells it.
+pub(crate) fn role_key(role: Role) -> &'static str {
+    ROLES
+        .iter()
+        .find(|(_, r)| *r == role)
+        .map_or("other", |(key, _)| key)
+}
+
+/// `fusion` as a config spells it.
+pub(crate) fn fusion_key(fusion: Fusion) -> &'static str {
+    FUSIONS
+        .iter()
+        .find(|(_, f)| *f == fusion)
+        .map_or("diagonal", |(key, _)| key)
+}
+
+/// The value of `key` spelt `s` in `table`, or an error listing the spellings.
+fn parse_key<V: Copy>(table: &[(&str, V)], key: &str, s: &str) -> std::result::Result<V, String> {
+    if let Some((_, v)) = table.iter().find(|(k, _)| *k == s) {
+        return Ok(*v);
     }
+    let names: Vec<String> = table.iter().map(|(k, _)| format!("\"{k}\"")).collect();
+    let list = match names.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    };
+    Err(format!("{key} = \"{s}\": must be {list}"))
+}
+
+fn parse_role(s: &str) -> std::result::Result<Role, String> {
+    parse_key(&ROLES, "role", s)
 }
 
 fn parse_fusion(s: &str) -> std::result::Result<Fusion, String> {
-    match s {
-        "diagonal" => Ok(Fusion::Diagonal),
-        "full" => Ok(Fusion::Full),
-        _ => Err(format!(
-            "filter.fusion = \"{s}\": must be \"diagonal\" or \"full\""
-        )),
-    }
+    parse_key(&FUSIONS, "filter.fusion", s)
 }
 
 #[cfg(test)]
@@ -563,6 +590,16 @@ mod tests {
     }
 
     #[test]
+    fn every_role_and_fusion_mode_reads_back_from_its_key() {
+        for (key, role) in ROLES {
+            assert_eq!(parse_role(role_key(role)), Ok(role), "{key}");
+        }
+        for (key, fusion) in FUSIONS {
+            assert_eq!(parse_fusion(fusion_key(fusion)), Ok(fusion), "{key}");
+        }
+    }
+
+    #[test]
     fn bad_values_name_their_key() {
         let cases = [
             ("width = 0.01", "width = -0.01", "width = -0.01"),
@@ -577,7 +614,12 @@ mod tests {
             (
                 "role = \"observed\"",
                 "role = \"watched\"",
-                "role = \"watched\"",
+                "role = \"watched\": must be \"observed\", \"task\", \"joint\" or \"other\"",
+            ),
+            (
+                "[lmo]",
+                "[filter]\nfusion = \"both\"\n\n[lmo]",
+                "filter.fusion = \"both\": must be \"diagonal\" or \"full\"",
             ),
         ];
         for (from, to, message) in cases {

@@ -174,6 +174,22 @@ pub(crate) fn count(n: usize, noun: &str) -> String {
     format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
 }
 
+/// `v` to four significant digits in exponent form, without trailing zeros (`1e8`, `5.632e6`,
+/// `-1.25e-3`), and 0 as `0`.
+pub(crate) fn sci(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let text = format!("{v:.3e}");
+    match text.split_once('e') {
+        Some((mantissa, exponent)) if mantissa.contains('.') => {
+            let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+            format!("{mantissa}e{exponent}")
+        }
+        _ => text,
+    }
+}
+
 /// Attaches a path to an I/O error.
 pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
     let path = path.into();
@@ -198,6 +214,16 @@ pub fn report(err: &anyhow::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbers_in_messages_are_short() {
+        assert_eq!(sci(1e8), "1e8");
+        assert_eq!(sci(1e6), "1e6");
+        assert_eq!(sci(5_631_738.96), "5.632e6");
+        assert_eq!(sci(-0.00125), "-1.25e-3");
+        assert_eq!(sci(0.0), "0");
+        assert_eq!(sci(0.01), "1e-2");
+    }
 
     #[test]
     fn a_model_error_is_reported_once() {

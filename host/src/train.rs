@@ -1,6 +1,6 @@
 //! Training: a pure function from demonstrations and a config to a [`Model`].
 
-use crate::{Config, Demo, Error, Model, ModelFile, Result};
+use crate::{error::sci, Config, Demo, Error, Model, ModelFile, Result};
 use nalgebra::{DMatrix, DVector};
 use rand_core::SeedableRng;
 use std::path::Path;
@@ -166,18 +166,6 @@ impl Range {
             f32::LIMIT.to_f64()
         };
         format!("the {} model's range ±{}", self.scalar, sci(limit))
-    }
-}
-
-/// `v` to four significant digits in exponent form, without trailing zeros: 1e8, 5.632e6.
-fn sci(v: f64) -> String {
-    let text = format!("{v:.3e}");
-    match text.split_once('e') {
-        Some((mantissa, exponent)) if mantissa.contains('.') => {
-            let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
-            format!("{mantissa}e{exponent}")
-        }
-        _ => text,
     }
 }
 
@@ -528,13 +516,5 @@ mod tests {
             err,
             "training: the trained model would not load: model parameter out of range"
         );
-    }
-
-    #[test]
-    fn numbers_in_messages_are_short() {
-        assert_eq!(sci(1e8), "1e8");
-        assert_eq!(sci(1e6), "1e6");
-        assert_eq!(sci(5_631_738.96), "5.632e6");
-        assert_eq!(sci(-0.00125), "-1.25e-3");
     }
 }
