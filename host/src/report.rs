@@ -5,7 +5,7 @@
 //! (`enkf = fusion`: the same values; `a ≈ b`: within half a pixel of each other at the
 //! figure's scale), so that no line hides another.
 
-use crate::{eval::Evaluation, io::write_atomic, Config, Error, Result};
+use crate::{datasets, eval::Evaluation, io::write_atomic, Config, Error, Result};
 use plotters::prelude::*;
 use std::{
     fmt::Write as _,
@@ -323,15 +323,6 @@ fn bar_chart(path: &Path, title: &str, y_label: &str, bars: &[(String, f64)]) ->
     Ok(svg)
 }
 
-/// The unit of a built-in dataset's column, where its generator states one.
-fn column_unit(dataset: &str, column: &str) -> Option<&'static str> {
-    let angle = column.starts_with('q') || column.starts_with("racket_r");
-    match dataset {
-        "ur5" | "iiwa" => Some(if angle { "rad" } else { "m" }),
-        _ => None,
-    }
-}
-
 /// The unit of the columns of every space of `role`, for an axis label: `rad`, `m and rad`, or
 /// `units of y` where the data do not say.
 fn space_unit(config: &Config, role: Role) -> String {
@@ -344,7 +335,7 @@ fn space_unit(config: &Config, role: Role) -> String {
         .collect();
     let mut units: Vec<&str> = Vec::new();
     for c in &columns {
-        match config.dataset.as_deref().and_then(|d| column_unit(d, c)) {
+        match config.dataset.as_deref().and_then(|d| datasets::unit(d, c)) {
             Some(u) if !units.contains(&u) => units.push(u),
             Some(_) => {}
             None => {

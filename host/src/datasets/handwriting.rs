@@ -36,6 +36,8 @@ pub(crate) const LENGTH: (usize, usize) = (60, 160);
 
 pub(super) const SPEC: Spec = Spec {
     name: "handwriting",
+    columns: &COLUMNS,
+    units: &[],
     demos: 100,
     train_fraction: (4, 5),
     rate_hz: 100.0,

@@ -69,6 +69,12 @@ pub(crate) const COLUMNS: [&str; 16] = [
     "q6",
     "q7",
 ];
+/// Each column's unit: positions in metres, the racket's rotation vector and the joint angles
+/// in radians.
+pub(crate) const UNITS: [&str; 16] = [
+    "m", "m", "m", "m", "m", "m", "rad", "rad", "rad", "rad", "rad", "rad", "rad", "rad", "rad",
+    "rad",
+];
 /// Sample rate, Hz (the paper's motion capture).
 pub(crate) const RATE_HZ: f64 = 120.0;
 /// Standard deviation of the noise on each ball coordinate, metres.
@@ -89,6 +95,8 @@ pub(crate) const JOINT_LIMITS: [f64; 7] = [2.88, 2.01, 2.88, 2.01, 2.88, 2.01, 2
 
 pub(super) const SPEC: Spec = Spec {
     name: "iiwa",
+    columns: &COLUMNS,
+    units: &UNITS,
     demos: 140,
     train_fraction: (6, 7),
     rate_hz: RATE_HZ,

@@ -59,6 +59,10 @@ pub struct UnknownDataset {
 /// What a generator module tells the dispatcher.
 struct Spec {
     name: &'static str,
+    /// The demos' columns, in order.
+    columns: &'static [&'static str],
+    /// Each column's unit, or none where the data have no physical unit.
+    units: &'static [&'static str],
     /// Demos in the full set.
     demos: usize,
     /// Share of the demos that go to training, as numerator / denominator.
@@ -66,6 +70,14 @@ struct Spec {
     rate_hz: f64,
     /// Demo `index` under `seed`.
     demo: fn(u64, usize) -> Demo,
+}
+
+/// The unit of built-in dataset `dataset`'s column `column` (`m`, `rad`), where the dataset
+/// states one.
+pub(crate) fn unit(dataset: &str, column: &str) -> Option<&'static str> {
+    let spec = spec(dataset).ok()?;
+    let at = spec.columns.iter().position(|&c| c == column)?;
+    spec.units.get(at).copied()
 }
 
 fn spec(name: &str) -> Result<&'static Spec, UnknownDataset> {
@@ -284,6 +296,26 @@ pub(crate) mod checks {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn units_are_the_columns_own() {
+        for name in NAMES {
+            let spec = spec(name).unwrap();
+            assert!(
+                spec.units.is_empty() || spec.units.len() == spec.columns.len(),
+                "{name}"
+            );
+        }
+        assert_eq!(unit("ur5", "obj_x"), Some("m"));
+        assert_eq!(unit("ur5", "q6"), Some("rad"));
+        assert_eq!(unit("iiwa", "racket_rz"), Some("rad"));
+        assert_eq!(unit("iiwa", "racket_z"), Some("m"));
+        assert_eq!(unit("handwriting", "x"), None);
+        // A column the dataset does not have has no unit (a name starting with q was taken
+        // for an angle).
+        assert_eq!(unit("ur5", "quality"), None);
+        assert_eq!(unit("tennis", "q1"), None);
+    }
 
     #[test]
     fn unknown_names_are_reported_with_the_known_ones() {

@@ -47,6 +47,10 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 pub(crate) const COLUMNS: [&str; 12] = [
     "obj_x", "obj_y", "obj_z", "ee_x", "ee_y", "ee_z", "q1", "q2", "q3", "q4", "q5", "q6",
 ];
+/// Each column's unit: positions in metres, joint angles in radians.
+pub(crate) const UNITS: [&str; 12] = [
+    "m", "m", "m", "m", "m", "m", "rad", "rad", "rad", "rad", "rad", "rad",
+];
 /// Sample rate, Hz.
 pub(crate) const RATE_HZ: f64 = 120.0;
 /// Shortest and longest demo, seconds.
@@ -82,6 +86,8 @@ pub(crate) const MAX_JOINT_STEP: f64 = PI / RATE_HZ;
 
 pub(super) const SPEC: Spec = Spec {
     name: "ur5",
+    columns: &COLUMNS,
+    units: &UNITS,
     demos: 60,
     train_fraction: (3, 4),
     rate_hz: RATE_HZ,
