@@ -206,6 +206,74 @@ fn check_values(demo: &Demo, config: &Config, cols: &Columns, range: &Range) -> 
     Ok(())
 }
 
+/// The noise and gate values the model file would hold, each within the scalar's range, or an
+/// error naming the config key that set it (the encoder's own refusal names none, and an f32
+/// model holds values far beyond what its updates can add to: `noise.lmo = 1e30` trained, then
+/// every update overflowed).
+fn check_noise(config: &Config, params: &Params<f64>, range: &Range) -> Result<()> {
+    let beyond = |text: String| {
+        Err(Error::Training(format!(
+            "config `{}`: {text}, beyond {}",
+            config.name,
+            range.describe()
+        )))
+    };
+    let plain = |key: &str, v: f64| {
+        if range.holds(v) {
+            Ok(())
+        } else {
+            Err(Error::Training(format!(
+                "config `{}`: {key} = {} is beyond {}",
+                config.name,
+                sci(v),
+                range.describe()
+            )))
+        }
+    };
+    plain("noise.phase", config.noise.phase)?;
+    plain("noise.lmo", config.noise.lmo)?;
+    plain("filter.gate", config.filter.gate)?;
+    let sd = params.noise.phase_velocity;
+    if !range.holds(sd) {
+        return beyond(format!(
+            "noise.phase_velocity = {} gives a phase velocity sd of {} per sample",
+            sci(config.noise.phase_velocity),
+            sci(sd)
+        ));
+    }
+    let observed = config
+        .spaces
+        .iter()
+        .zip(config.roles())
+        .filter(|(_, role)| *role == Role::Observed)
+        .flat_map(|(space, _)| &space.columns);
+    for (column, &r) in observed.zip(&params.measurement_variance) {
+        if range.holds(r) {
+            continue;
+        }
+        return match &config.noise.measurement {
+            Some(_) => Err(Error::Training(format!(
+                "config `{}`: noise.measurement = {} for `{column}` is beyond {}",
+                config.name,
+                sci(r),
+                range.describe()
+            ))),
+            None if r <= config.noise.measurement_floor => beyond(format!(
+                "noise.measurement_floor = {} gives `{column}` a measurement variance of {}",
+                sci(config.noise.measurement_floor),
+                sci(r)
+            )),
+            None => beyond(format!(
+                "noise.measurement_scale = {} gives `{column}` a measurement variance of {} \
+                 (the scale times the fit's mean squared residual)",
+                sci(config.noise.measurement_scale),
+                sci(r)
+            )),
+        };
+    }
+    Ok(())
+}
+
 /// Encodes `model` and decodes the bytes with the loader `inspect` and `infer` use, so that a
 /// model training hands back always loads (the checks above name the cause when they can).
 fn check_loadable(model: &Model) -> Result<()> {
@@ -399,6 +467,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
         fusion: config.fusion(),
         seed: config.seed,
     };
+    check_noise(config, &params, &range)?;
     params
         .validate()
         .map_err(|e| Error::Training(format!("parameters: {e}")))?;
@@ -501,6 +570,48 @@ fn initial_ensemble(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn noise_beyond_the_range_names_its_key() {
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        type Set = fn(&mut Config);
+        let cases: [(Set, &str); 7] = [
+            (
+                |c| c.noise.lmo = 1e30,
+                "noise.lmo = 1e30 is beyond the f32 model's range ±1e6",
+            ),
+            (
+                |c| c.noise.phase = 1e300,
+                "noise.phase = 1e300 is beyond the f32 model's range ±1e6",
+            ),
+            (
+                |c| c.noise.phase_velocity = 1e300,
+                "noise.phase_velocity = 1e300 gives a phase velocity sd of ",
+            ),
+            (
+                |c| c.noise.measurement_scale = 1e300,
+                "noise.measurement_scale = 1e300 gives `x` a measurement variance of ",
+            ),
+            (
+                |c| c.noise.measurement_floor = 1e300,
+                "noise.measurement_floor = 1e300 gives `x` a measurement variance of 1e300",
+            ),
+            (
+                |c| c.noise.measurement = Some(vec![1e300]),
+                "noise.measurement = 1e300 for `x` is beyond the f32 model's range ±1e6",
+            ),
+            (
+                |c| c.filter.gate = 1e300,
+                "filter.gate = 1e300 is beyond the f32 model's range ±1e6",
+            ),
+        ];
+        for (set, message) in cases {
+            let mut config = Config::built_in("handwriting").unwrap();
+            set(&mut config);
+            let err = train(&data.train, &config).unwrap_err().to_string();
+            assert!(err.contains(message), "{message}: {err}");
+        }
+    }
 
     #[test]
     fn a_model_the_loader_refuses_is_an_error() {
