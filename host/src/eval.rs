@@ -63,8 +63,9 @@ pub struct Evaluation {
     /// The config evaluated.
     #[serde(skip)]
     pub config: Option<Config>,
-    /// Methods that apply to the config's dataset but were not run, with the reason (the
-    /// kinematic map when the model's spaces do not fit the arm).
+    /// Methods that were not run, with the reason: `ip-task` / `ip-joint` when the config has
+    /// no task / joint space, the kinematic map of a robot dataset when the model's spaces do
+    /// not fit the arm.
     pub skipped: BTreeMap<String, String>,
 }
 
@@ -453,10 +454,26 @@ fn run_baselines(
     }
     eval.record("ekf", avg);
 
-    // IP, single space: O+T and O+J.
-    for (name, role) in [("ip-task", Role::Task), ("ip-joint", Role::Joint)] {
-        let Ok(ip) = Ip::new(model, role) else {
-            continue;
+    // IP, single space: O+T and O+J; a config without that space, or an IP that cannot be
+    // built from the model, is recorded in `skipped` with the reason.
+    for (name, role, word) in [
+        ("ip-task", Role::Task, "task"),
+        ("ip-joint", Role::Joint, "joint"),
+    ] {
+        let ip = if layout.spaces.iter().any(|s| s.role == role) {
+            Ip::new(model, role).map_err(|e| e.to_string())
+        } else {
+            Err(format!(
+                "the config has no {word} space (role = \"{word}\") for the IP to infer from \
+                 the observed spaces"
+            ))
+        };
+        let ip = match ip {
+            Ok(ip) => ip,
+            Err(why) => {
+                eval.skipped.insert(name.into(), why);
+                continue;
+            }
         };
         let mut avg = Averages::default();
         for (i, s) in streams.iter().enumerate() {

@@ -1,6 +1,7 @@
 //! `tandem eval`'s baselines on configs the trainer accepts but a baseline does not fit: the
 //! kinematic map of the robot datasets runs only on the arm's own task and joint columns, read
-//! by name, and is otherwise skipped with a note in the table and the JSON.
+//! by name, and the IP baselines `ip-task` / `ip-joint` only on a config with that space; each
+//! is otherwise skipped with a note in the table and the JSON.
 
 use std::{
     path::Path,
@@ -28,6 +29,15 @@ role = "task"
 columns = ["ee_x", "ee_y", "ee_z"]
 basis = 5
 width = 0.01
+"#;
+
+/// The UR5 joint space's lines in [`ur5_config`].
+const JOINT_SPACE: &str = r#"[[space]]
+name = "joints"
+role = "joint"
+columns = ["q1", "q2", "q3", "q4", "q5", "q6"]
+basis = 5
+width = 0.04
 "#;
 
 /// A temporary folder with `train/` (3 demos) and `test/` (1 demo) of the generated UR5 set.
@@ -97,6 +107,40 @@ fn the_kinematic_map_is_skipped_with_a_note_when_the_spaces_do_not_fit_the_arm()
         assert!(json["methods"].get("kinematic").is_none(), "{json}");
         // The other methods still run.
         assert!(json["methods"]["enkf"]["joint_mae"].is_number(), "{json}");
+    }
+}
+
+#[test]
+fn the_ip_baselines_are_skipped_with_a_note_when_the_config_lacks_their_space() {
+    let dir = ur5_folders();
+    let base = ur5_config();
+    assert!(
+        base.contains(TASK_SPACE) && base.contains(JOINT_SPACE),
+        "{base}"
+    );
+    for (space, skipped, run) in [
+        (TASK_SPACE, "ip-task", "ip-joint"),
+        (JOINT_SPACE, "ip-joint", "ip-task"),
+    ] {
+        let word = if skipped == "ip-task" {
+            "task"
+        } else {
+            "joint"
+        };
+        let why = format!(
+            "the config has no {word} space (role = \"{word}\") for the IP to infer from the \
+             observed spaces"
+        );
+        let (out, json) = eval(dir.path(), &base.replace(space, ""));
+        let table = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            table.contains(&format!("{skipped:<12} not run: {why}")),
+            "{table}"
+        );
+        assert_eq!(json["skipped"][skipped], why.as_str(), "{json}");
+        assert!(json["methods"].get(skipped).is_none(), "{json}");
+        // The other IP baseline still runs.
+        assert!(json["methods"][run]["phase_mae"].is_number(), "{json}");
     }
 }
 
