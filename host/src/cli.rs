@@ -117,17 +117,9 @@ fn infer_in<T: Real>(
     let mut steps = Vec::with_capacity(rows.len());
     let mut forecast_text = String::new();
     for (k, row) in rows.iter().enumerate() {
-        let step = infer::run_steps(&mut filter, std::slice::from_ref(row), input).map_err(
-            |e| match e {
-                Error::Step { path, source, .. } => Error::Step {
-                    path,
-                    at: demo.sample_at(k),
-                    source,
-                },
-                other => other,
-            },
-        )?;
-        steps.extend(step);
+        steps.push(infer::step_sample(&mut filter, row, input, || {
+            demo.sample_at(k)
+        })?);
         if forecast_at == Some(k) {
             forecast_text = forecast_csv(
                 &filter,

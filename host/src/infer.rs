@@ -125,36 +125,50 @@ pub fn run<T: Real>(
 /// yields the predict-only estimate, with the reason in its [`SampleStatus`].
 ///
 /// # Errors
-/// [`Error::Step`] for a sample the filter rejects as malformed (wrong length, not finite).
+/// [`Error::Step`] for a sample the filter rejects as malformed (wrong length, not finite),
+/// named `sample K` (from 1) of `path`.
 pub fn run_steps<T: Real>(
     filter: &mut HostFilter<T>,
     rows: &[Vec<f64>],
     path: &Path,
 ) -> Result<Vec<Step<T>>> {
-    let mut steps = Vec::with_capacity(rows.len());
-    for (k, row) in rows.iter().enumerate() {
-        steps.push(match step_row(filter, row) {
-            Ok(output) => Step {
-                output,
-                status: SampleStatus::Filter(output.status),
-            },
-            Err(
-                source @ (tandem_core::Error::SampleLength { .. }
-                | tandem_core::Error::NonFinite { .. }),
-            ) => {
-                return Err(Error::Step {
-                    path: path.to_path_buf(),
-                    at: format!("sample {}", k + 1),
-                    source,
-                });
-            }
-            Err(e) => Step {
-                output: filter.estimate(Status::Missing, T::ZERO),
-                status: SampleStatus::Refused(e),
-            },
-        });
+    rows.iter()
+        .enumerate()
+        .map(|(k, row)| step_sample(filter, row, path, || format!("sample {}", k + 1)))
+        .collect()
+}
+
+/// One sample through the filter, as the firmware takes it: a step that fails numerically
+/// (S not positive definite, collapse, overflow) yields the predict-only estimate, with the
+/// reason in its [`SampleStatus`].
+///
+/// # Errors
+/// [`Error::Step`] for a sample the filter rejects as malformed (wrong length, not finite),
+/// naming `path` and the sample's place `at()` (`row L` of a CSV file: [`Demo::sample_at`]).
+pub fn step_sample<T: Real>(
+    filter: &mut HostFilter<T>,
+    row: &[f64],
+    path: &Path,
+    at: impl FnOnce() -> String,
+) -> Result<Step<T>> {
+    match step_row(filter, row) {
+        Ok(output) => Ok(Step {
+            output,
+            status: SampleStatus::Filter(output.status),
+        }),
+        Err(
+            source @ (tandem_core::Error::SampleLength { .. }
+            | tandem_core::Error::NonFinite { .. }),
+        ) => Err(Error::Step {
+            path: path.to_path_buf(),
+            at: at(),
+            source,
+        }),
+        Err(e) => Ok(Step {
+            output: filter.estimate(Status::Missing, T::ZERO),
+            status: SampleStatus::Refused(e),
+        }),
     }
-    Ok(steps)
 }
 
 /// How far beyond its dofs M the median normalised innovation squared may go before the input
@@ -327,6 +341,27 @@ mod tests {
             header.trim_end().ends_with("fused_5,fused_5_var"),
             "{header}"
         );
+    }
+
+    #[test]
+    fn a_malformed_sample_is_named_where_it_is() {
+        let config = Config::built_in("ur5").unwrap();
+        let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 6).unwrap();
+        let model = train::train(&data.train, &config).unwrap();
+        let mut rows =
+            observed_rows(&data.test[0], &config.observed_columns(), Path::new("t")).unwrap();
+        // Beyond f32: not finite once the filter's scalar holds it.
+        rows[2][1] = 1e39;
+        let err = run_steps(&mut model.filter::<f32>().unwrap(), &rows, Path::new("t"));
+        let err = err.unwrap_err().to_string();
+        assert!(err.starts_with("t: sample 3: "), "{err}");
+        let mut filter = model.filter::<f32>().unwrap();
+        for row in &rows[..2] {
+            assert!(step_sample(&mut filter, row, Path::new("d.csv"), || unreachable!()).is_ok());
+        }
+        let err = step_sample(&mut filter, &rows[2], Path::new("d.csv"), || "row 9".into());
+        let err = err.unwrap_err().to_string();
+        assert!(err.starts_with("d.csv: row 9: "), "{err}");
     }
 
     #[test]
