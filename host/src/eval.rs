@@ -338,6 +338,9 @@ pub fn evaluate(
         return Err(Error::NoTestDemos);
     }
     require_samples(test_demos)?;
+    for demo in test_demos {
+        crate::train::check_test_values(demo, config)?;
+    }
     let streams: Vec<Streams> = test_demos
         .iter()
         .map(|d| streams(d, config))
@@ -765,6 +768,27 @@ mod tests {
     const UR5_JOINTS: &str = r#"["q1", "q2", "q3", "q4", "q5", "q6"]"#;
     const IIWA_TASK: &str =
         r#"["racket_x", "racket_y", "racket_z", "racket_rx", "racket_ry", "racket_rz"]"#;
+
+    #[test]
+    fn a_test_value_the_model_scalar_cannot_hold_is_an_error_not_a_missing_sample() {
+        // 1e39 reads as a number but is infinite in an f32 model: the filter refuses the sample
+        // as not finite, which the evaluation took for a missing one without a word.
+        let data = crate::datasets::generate_sized("handwriting", 1, 10).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let mut test = data.test.clone();
+        test[0].samples[3][0] = 1e39;
+        let err = evaluate(&config, "handwriting", &data.train, &test, false, &|_| {})
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            format!(
+                "{}: column `x`, sample 4: 1e39 is beyond the f32 model's range ±1e6; check the \
+                 units, or for a glitch",
+                test[0].origin()
+            )
+        );
+    }
 
     #[test]
     fn the_kinematic_plan_finds_the_arms_columns_by_name() {

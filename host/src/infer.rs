@@ -1,6 +1,6 @@
 //! Streaming a demo through a filter exactly as the board would, and forecasting the rest.
 
-use crate::{Demo, Error, HostFilter, Result};
+use crate::{error::sci, Demo, Error, HostFilter, Result};
 use std::{io::Write, path::Path};
 use tandem_core::{Output, Real, Role, Status};
 
@@ -156,6 +156,26 @@ pub fn step_sample<T: Real>(
             output,
             status: SampleStatus::Filter(output.status),
         }),
+        // A number in the file that is infinite in the model's scalar: say so, not "not finite".
+        Err(tandem_core::Error::NonFinite { dof })
+            if row.get(usize::from(dof)).is_some_and(|v| v.is_finite()) =>
+        {
+            let (scalar, largest) = if T::BYTES == 4 {
+                ("f32", f64::from(f32::MAX))
+            } else {
+                ("f64", f64::MAX)
+            };
+            Err(Error::Range {
+                demo: path.display().to_string(),
+                message: format!(
+                    "{}: observed dof {dof} is {}, beyond what an {scalar} model takes (±{}); \
+                     check the units, or for a glitch",
+                    at(),
+                    sci(row[usize::from(dof)]),
+                    sci(largest)
+                ),
+            })
+        }
         Err(
             source @ (tandem_core::Error::SampleLength { .. }
             | tandem_core::Error::NonFinite { .. }),
@@ -361,7 +381,11 @@ mod tests {
         }
         let err = step_sample(&mut filter, &rows[2], Path::new("d.csv"), || "row 9".into());
         let err = err.unwrap_err().to_string();
-        assert!(err.starts_with("d.csv: row 9: "), "{err}");
+        assert_eq!(
+            err,
+            "d.csv: row 9: observed dof 1 is 1e39, beyond what an f32 model takes (±3.403e38); \
+             check the units, or for a glitch"
+        );
     }
 
     #[test]

@@ -186,11 +186,19 @@ fn largest_abs(values: impl IntoIterator<Item = f64>) -> (f64, usize) {
         )
 }
 
-/// A demo value the model cannot hold: its weights could not either.
-fn check_values(demo: &Demo, config: &Config, cols: &Columns, range: &Range) -> Result<()> {
+/// A demo value the model cannot hold: its weights could not either. With `missing_ok`, NaN
+/// (an empty cell: a missing value) is not a value.
+fn check_values(
+    demo: &Demo,
+    config: &Config,
+    cols: &Columns,
+    range: &Range,
+    missing_ok: bool,
+) -> Result<()> {
     for (space, values) in config.spaces.iter().zip(&cols.values) {
         for (column, v) in space.columns.iter().zip(values) {
-            if let Some(k) = v.iter().position(|&x| !range.holds(x)) {
+            let bad = |x: f64| !(range.holds(x) || (missing_ok && x.is_nan()));
+            if let Some(k) = v.iter().position(|&x| bad(x)) {
                 return Err(Error::Range {
                     demo: demo.origin(),
                     message: format!(
@@ -204,6 +212,16 @@ fn check_values(demo: &Demo, config: &Config, cols: &Columns, range: &Range) -> 
         }
     }
     Ok(())
+}
+
+/// A test demo value the model cannot take, as for a training demo: the filter would refuse
+/// the sample and the f64 baselines carry it into their figures. Empty cells are missing values.
+///
+/// # Errors
+/// [`Error::MissingColumn`]; [`Error::Range`] naming the demo, the column and the sample.
+pub(crate) fn check_test_values(demo: &Demo, config: &Config) -> Result<()> {
+    let cols = columns(demo, config)?;
+    check_values(demo, config, &cols, &Range::of(config), true)
 }
 
 /// The noise and gate values the model file would hold, each within the scalar's range, or an
@@ -325,7 +343,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
             });
         }
         let cols = columns(demo, config)?;
-        check_values(demo, config, &cols, &range)?;
+        check_values(demo, config, &cols, &range, false)?;
         let mut x = vec![0.0; n];
         x[tandem_core::PHASE_VELOCITY] = 1.0 / (t - 1) as f64;
         for (g, space) in layout.spaces.iter().enumerate() {
