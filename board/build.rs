@@ -1,6 +1,10 @@
 //! Puts memory.x where cortex-m-rt's link.x finds it, and links with link.x. The link argument
 //! lives here rather than in .cargo/config.toml because cargo reads that file only when it is
 //! run from this folder, not with `--manifest-path board/Cargo.toml` from the repository root.
+//!
+//! Also picks the folder of the assets the image carries (`model.tdm`, `recording.f32`): the
+//! environment variable `TANDEM_BOARD_ASSETS` if set (a path, relative ones to this folder),
+//! else `assets/`. `src/main.rs` reads it as `TANDEM_BOARD_ASSETS_DIR`.
 
 use std::{env, fs, path::PathBuf};
 
@@ -13,4 +17,20 @@ fn main() {
     println!("cargo:rustc-link-arg-bins=-Tlink.x");
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-changed=build.rs");
+
+    let here = PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets it"));
+    let assets = env::var_os("TANDEM_BOARD_ASSETS")
+        .filter(|dir| !dir.is_empty())
+        .map_or_else(|| here.join("assets"), |dir| here.join(dir));
+    for file in ["model.tdm", "recording.f32"] {
+        let path = assets.join(file);
+        assert!(
+            path.is_file(),
+            "TANDEM_BOARD_ASSETS: {} is not a file",
+            path.display()
+        );
+    }
+    let assets = assets.to_str().expect("TANDEM_BOARD_ASSETS: a UTF-8 path");
+    println!("cargo:rustc-env=TANDEM_BOARD_ASSETS_DIR={assets}");
+    println!("cargo:rerun-if-env-changed=TANDEM_BOARD_ASSETS");
 }

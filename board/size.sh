@@ -10,6 +10,9 @@
 #                                    the emulated run (emulate.py without --no-count: ~1 minute)
 #   board/size.sh --deny-over-budget as --instructions, and fail when the largest step is over
 #                                    issue 7's 300,000 instructions
+#   board/size.sh --assets DIR       build with DIR's model.tdm and recording.f32 in place of
+#                                    board/assets' (TANDEM_BOARD_ASSETS), compare the run with
+#                                    DIR/expected.f32 (e.g. a folder make_assets wrote)
 #
 # Needs only cargo and python3 (the ELF is parsed with Python's standard library). Where the
 # `unicorn` Python package is installed, the image is also run (emulate.py) and the stack
@@ -18,15 +21,25 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 build=1
 count=--no-count
+# The image's assets: TANDEM_BOARD_ASSETS (relative to board/, as build.rs reads it) or --assets.
+assets="${TANDEM_BOARD_ASSETS:-assets}"
+case "$assets" in /*) ;; *) assets="$here/$assets" ;; esac
 args=()
-for a in "$@"; do
-    case "$a" in
+while [ $# -gt 0 ]; do
+    case "$1" in
         --no-build) build=0 ;;
         --instructions) count= ;;
         --deny-over-budget) count=--deny-over-budget ;;
-        *) args+=("$a") ;;
+        --assets)
+            [ $# -gt 1 ] || { echo "error: --assets needs a folder" >&2; exit 2; }
+            assets="$(cd "$2" && pwd)" || exit 2
+            shift
+            ;;
+        *) args+=("$1") ;;
     esac
+    shift
 done
+export TANDEM_BOARD_ASSETS="$assets"
 if [ "$build" = 1 ]; then
     cargo build --release --manifest-path "$here/Cargo.toml" --target thumbv7em-none-eabihf >&2
 fi
@@ -35,7 +48,7 @@ elf="$target_dir/thumbv7em-none-eabihf/release/tandem-board"
 case " ${args[*]-} " in
     *" --stack "*) ;;
     *)
-        if run="$(python3 "$here/emulate.py" ${count:+"$count"} "$elf" 2>/dev/null)"; then
+        if run="$(python3 "$here/emulate.py" ${count:+"$count"} "$elf" "$assets/expected.f32" 2>/dev/null)"; then
             args+=(--stack "$(sed -n 's/^stack_used //p' <<<"$run")")
             echo "emulated run (emulate.py):"
             sed 's/^/  /' <<<"$run"
@@ -46,7 +59,7 @@ case " ${args[*]-} " in
         fi
         ;;
 esac
-PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" exec python3 - "$elf" "$here/assets" ${args[@]+"${args[@]}"} <<'PY'
+PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" exec python3 - "$elf" "$assets" ${args[@]+"${args[@]}"} <<'PY'
 import re, sys
 from pathlib import Path
 
@@ -93,7 +106,7 @@ print(f"  text  {kib(text)}  code, constants and vector table: flash")
 print(f"  data  {kib(data_)}  initialised statics: flash and RAM")
 print(f"  bss   {kib(bss)}  zeroed statics: RAM")
 print(f"flash   {kib(flash)}  of {FLASH[1] // 1024} KiB")
-print(f"  model.tdm {model} B, recording.f32 {recording} B")
+print(f"  model.tdm {model} B, recording.f32 {recording} B (in {assets})")
 ok = "yes" if firmware_flash < FLASH_GOAL else "NO"
 print(f"  without model and recording {kib(firmware_flash)}  goal < 64 KiB: {ok}")
 print(f"RAM     {kib(static_ram)}  static, of {RAM[1] // 1024} KiB")

@@ -25,9 +25,12 @@ const Q: usize = 4;
 /// Rate of the recording and of the loop.
 const RATE_HZ: u32 = 120;
 
-static MODEL: &[u8] = include_bytes!("../assets/model.tdm");
-static RECORDING: &[u8; RECORDING_BYTES] = include_bytes!("../assets/recording.f32");
-const RECORDING_BYTES: usize = include_bytes!("../assets/recording.f32").len();
+// From `assets/`, or the folder `TANDEM_BOARD_ASSETS` names at build time (build.rs).
+static MODEL: &[u8] = include_bytes!(concat!(env!("TANDEM_BOARD_ASSETS_DIR"), "/model.tdm"));
+static RECORDING: &[u8; RECORDING_BYTES] =
+    include_bytes!(concat!(env!("TANDEM_BOARD_ASSETS_DIR"), "/recording.f32"));
+const RECORDING_BYTES: usize =
+    include_bytes!(concat!(env!("TANDEM_BOARD_ASSETS_DIR"), "/recording.f32")).len();
 /// One tick per recorded sample.
 const TICKS: usize = RECORDING_BYTES / (4 * M);
 

@@ -10,7 +10,15 @@
 //!
 //! ```text
 //! cargo run -p tandem-firmware-sim --example make_assets -- board/assets
+//! cargo run -p tandem-firmware-sim --example make_assets -- DIR --fusion full
+//! cargo run -p tandem-firmware-sim --example make_assets -- DIR --model M.tdm [--recording R.f32]
 //! ```
+//!
+//! `--fusion full` gives the synthetic model the full-covariance fusion (default `diagonal`).
+//! `--model` takes a model file instead of the synthetic one (e.g. `tandem train`'s, which must
+//! be of the board's size), `--recording` a recording instead of the synthetic one (any number
+//! of samples, M = 3 little-endian `f32` each); either is copied into DIR and the replay's
+//! output written beside them, for `board/size.sh --assets DIR`.
 //!
 //! The demonstrations are a handover-like family: the hand reaches out, the arm comes to meet
 //! it, and two latent values per demonstration move where they meet; the weights are ridge fits
@@ -198,7 +206,7 @@ fn member(latent: &Latent, len: usize) -> (Vec<f64>, Vec<f64>) {
     (x, residual)
 }
 
-fn params(variance: &[f64]) -> Result<Params<f32>, Box<dyn Error>> {
+fn params(variance: &[f64], fusion: Fusion) -> Result<Params<f32>, Box<dyn Error>> {
     let mut spaces = heapless::Vec::new();
     for (role, dofs, count, width) in SPACES {
         spaces
@@ -226,7 +234,7 @@ fn params(variance: &[f64]) -> Result<Params<f32>, Box<dyn Error>> {
         phase_velocity_min: 0.5 / 399.0,
         phase_velocity_max: 2.0 / 199.0,
         gate: None,
-        fusion: Fusion::Diagonal,
+        fusion,
         seed: SEED,
     })
 }
@@ -235,14 +243,51 @@ fn le_bytes(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
-fn main() -> Result<(), Box<dyn Error>> {
-    let dir = PathBuf::from(
-        std::env::args()
-            .nth(1)
-            .ok_or("usage: make_assets OUTPUT_DIR")?,
-    );
-    fs::create_dir_all(&dir)?;
+/// The command line: the output folder and the options of the module docs.
+struct Options {
+    dir: PathBuf,
+    fusion: Fusion,
+    model: Option<PathBuf>,
+    recording: Option<PathBuf>,
+}
 
+impl Options {
+    fn parse() -> Result<Self, Box<dyn Error>> {
+        const USAGE: &str = "usage: make_assets OUTPUT_DIR [--fusion diagonal|full] \
+                             [--model MODEL.tdm] [--recording RECORDING.f32]";
+        let mut args = std::env::args().skip(1);
+        let mut dir = None;
+        let (mut fusion, mut model, mut recording) = (None, None, None);
+        while let Some(arg) = args.next() {
+            let mut value = || args.next().ok_or(USAGE);
+            match arg.as_str() {
+                "--fusion" => {
+                    fusion = Some(match value()?.as_str() {
+                        "diagonal" => Fusion::Diagonal,
+                        "full" => Fusion::Full,
+                        other => return Err(format!("--fusion {other}: {USAGE}").into()),
+                    });
+                }
+                "--model" => model = Some(PathBuf::from(value()?)),
+                "--recording" => recording = Some(PathBuf::from(value()?)),
+                _ if dir.is_none() && !arg.starts_with("--") => dir = Some(PathBuf::from(arg)),
+                _ => return Err(USAGE.into()),
+            }
+        }
+        if fusion.is_some() && model.is_some() {
+            return Err("--fusion is the synthetic model's; a --model has its own".into());
+        }
+        Ok(Self {
+            dir: dir.ok_or(USAGE)?,
+            fusion: fusion.unwrap_or(Fusion::Diagonal),
+            model,
+            recording,
+        })
+    }
+}
+
+/// The synthetic model's file and its measurement variance R.
+fn synthetic_model(fusion: Fusion) -> Result<(Vec<u8>, Vec<f32>), Box<dyn Error>> {
     let mut rng = Pcg32::new(SEED, 1);
     let mut ensemble = Vec::with_capacity(E * N);
     let mut variance = vec![0.0; M];
@@ -260,12 +305,15 @@ fn main() -> Result<(), Box<dyn Error>> {
     variance
         .iter_mut()
         .for_each(|r| *r += SENSOR_NOISE * SENSOR_NOISE);
-    let params = params(&variance)?;
+    let params = params(&variance, fusion)?;
     let mut bytes = vec![0u8; model::encoded_len(&params)?];
     let len = model::encode(&params, &ensemble, &mut bytes)?;
     bytes.truncate(len);
+    Ok((bytes, params.measurement_variance.to_vec()))
+}
 
-    // The interaction to replay: a new latent, 300 samples, noisy hand positions.
+/// The synthetic interaction to replay: a new latent, 300 samples, noisy hand positions.
+fn synthetic_recording() -> (Vec<f32>, Latent) {
     let mut rng = Pcg32::new(SEED, 2);
     let latent = Latent::draw(&mut rng);
     let mut rows = Vec::with_capacity(RECORDING_LEN * M);
@@ -275,9 +323,47 @@ fn main() -> Result<(), Box<dyn Error>> {
             rows.push((v + SENSOR_NOISE * standard_normal::<f64, _>(&mut rng)) as f32);
         }
     }
+    (rows, latent)
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let options = Options::parse()?;
+    let dir = options.dir;
+    fs::create_dir_all(&dir)?;
+
+    let (bytes, variance) = match &options.model {
+        Some(path) => (fs::read(path)?, None),
+        None => {
+            let (bytes, variance) = synthetic_model(options.fusion)?;
+            (bytes, Some(variance))
+        }
+    };
+    let (rows, latent) = match &options.recording {
+        Some(path) => {
+            let raw = fs::read(path)?;
+            if raw.is_empty() || raw.len() % (4 * M) != 0 {
+                return Err(format!(
+                    "{}: {} bytes, not a whole number of samples of {M} f32",
+                    path.display(),
+                    raw.len()
+                )
+                .into());
+            }
+            let rows = raw
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect();
+            (rows, None)
+        }
+        None => {
+            let (rows, latent) = synthetic_recording();
+            (rows, Some(latent))
+        }
+    };
+    let ticks = rows.len() / M;
 
     let mut storage = Box::new(Storage::<f32, N, E, M>::new());
-    let mut commands = vec![0.0f32; RECORDING_LEN * JOINTS];
+    let mut commands = vec![0.0f32; ticks * JOINTS];
     let mut devices = Devices {
         clock: ManualClock::new(),
         sensor: ReplaySensor::<M>::new(Rows::Values(&rows), 120),
@@ -287,28 +373,18 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut firmware: Firmware<N, E, M> =
         Firmware::boot(&bytes, &mut storage, Config::default(), &mut devices);
     if let Some(fault) = firmware.fault() {
-        return Err(format!("the generated model does not boot: {fault}").into());
+        return Err(format!(
+            "the model does not boot in the board's Storage<f32, {N}, {E}, {M}> with {JOINTS} \
+             joints: {fault}"
+        )
+        .into());
     }
-    firmware.run(&mut devices, RECORDING_LEN as u32);
+    firmware.run(&mut devices, ticks as u32);
     let recorded = devices.actuator.recorded().to_vec();
     let counters = *firmware.counters();
     let phase = firmware
         .filter()
         .map(|f| f.members().map(|x| x[PHASE]).sum::<f32>() / E as f32);
-
-    // How well the loop tracks the truth, for the record.
-    let sq: f64 = recorded
-        .chunks_exact(JOINTS)
-        .enumerate()
-        .map(|(k, q)| {
-            let truth = latent.values(2, k as f64 / (RECORDING_LEN - 1) as f64);
-            q.iter()
-                .zip(truth)
-                .map(|(&a, b)| (f64::from(a) - b).powi(2))
-                .sum::<f64>()
-        })
-        .sum();
-    let rmse = (sq / (RECORDING_LEN * JOINTS) as f64).sqrt();
 
     fs::write(dir.join("model.tdm"), &bytes)?;
     fs::write(dir.join("recording.f32"), le_bytes(&rows))?;
@@ -320,12 +396,33 @@ fn main() -> Result<(), Box<dyn Error>> {
         recorded.len() * 4,
         dir.display()
     );
-    println!(
-        "replay: {} commands, {} updates, final phase {:.3}, joint RMSE {rmse:.4} rad, R {:?}",
+    print!(
+        "replay: {} commands, {} updates, final phase {:.3}",
         counters.commands,
         counters.updates,
-        phase.unwrap_or(f32::NAN),
-        params.measurement_variance
+        phase.unwrap_or(f32::NAN)
     );
+    // How well the loop tracks the truth, for the record (known for the synthetic recording).
+    if let Some(latent) = latent {
+        let sq: f64 = recorded
+            .chunks_exact(JOINTS)
+            .enumerate()
+            .map(|(k, q)| {
+                let truth = latent.values(2, k as f64 / (ticks - 1) as f64);
+                q.iter()
+                    .zip(truth)
+                    .map(|(&a, b)| (f64::from(a) - b).powi(2))
+                    .sum::<f64>()
+            })
+            .sum();
+        print!(
+            ", joint RMSE {:.4} rad",
+            (sq / (ticks * JOINTS) as f64).sqrt()
+        );
+    }
+    if let Some(variance) = variance {
+        print!(", R {variance:?}");
+    }
+    println!();
     Ok(())
 }
