@@ -21,6 +21,7 @@ Exit status: 0 when the image finished (TANDEM_STATUS = 1) and its output matche
 Prints `stack_used BYTES` for size.sh.
 """
 import argparse
+import os
 import re
 import struct
 import sys
@@ -550,7 +551,7 @@ if not args.no_count:
             for k, count in enumerate(kinds):
                 mix[k] += count * times
         counted = sum(mix)
-        top = sorted(where.items(), key=lambda kv: -kv[1])[:6]
+        top = sorted(where.items(), key=lambda kv: -kv[1])[:int(os.environ.get("TANDEM_TOP", "6"))]
         print("  step by function: " + ", ".join(
             f"{path.replace('tandem_core::', '')} {100 * count / counted:.1f} %"
             for path, count in top))
