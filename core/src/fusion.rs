@@ -43,14 +43,15 @@ pub fn fuse<T: Real>(joint: &Estimate<T>, mapped: &Estimate<T>) -> Estimate<T> {
 /// caller falls back to [`fuse`]).
 ///
 /// Evaluated in f64 whatever `T` (a few hundred operations on at most 16×16 values), as the
-/// update of N(μ, Σ) by an observation μ* of noise Σ*: the gain K = Σ (Σ + Σ*)⁻¹,
-/// μ̂ = μ + K (μ* − μ), and the variances by the Joseph form Σ̂ = (I − K) Σ (I − K)ᵀ + K Σ* Kᵀ,
-/// a sum of two quadratic forms, so never negative. When the joint estimate is confident and
-/// the mapped one nearly singular, Σ + Σ* is conditioned to 1e8 and more: the product form in
-/// f32 had commanded −1063 rad where the exact answer is 0.88, and the gain form in f32 was
-/// still off by radians (test `an_ill_conditioned_sum_fuses_near_the_exact_answer_in_f32`).
-/// f64 is IEEE arithmetic on the host and in the board's software floats alike, so both give
-/// the same bits.
+/// update of N(μ, Σ) by an observation μ* of noise Σ*: the gain K = Σ S⁻¹ from the Cholesky
+/// factor of S = Σ + Σ* (plus a floor of 16 ε_T times its mean diagonal, for the rounding of
+/// covariances estimated in `T`), μ̂ = μ + K (μ* − μ), and each variance as Σ_ii less a sum
+/// of squares from the same factor (or Σ*_ii less its own, whichever diagonal is smaller),
+/// clamped at 0. When the joint estimate is confident and the mapped one nearly singular, S is
+/// conditioned to 1e8 and more: the product form in f32 had commanded −1063 rad where the exact
+/// answer is 0.88, and the gain form in f32 was still off by radians (test
+/// `an_ill_conditioned_sum_fuses_near_the_exact_answer_in_f32`). f64 is IEEE arithmetic on the
+/// host and in the board's software floats alike, so both give the same bits.
 pub fn fuse_full<T: Real>(
     joint: &Estimate<T>,
     cov: &Square<T>,
@@ -62,8 +63,24 @@ pub fn fuse_full<T: Real>(
         mean: e.mean.map(Real::to_f64),
         var: e.var.map(Real::to_f64),
     };
-    let square = |a: &Square<T>| a.map(|row| row.map(Real::to_f64));
-    let fused = fuse_full_f64(&wide(joint), &square(cov), &wide(mapped), &square(cov_star))?;
+    let n = joint.len().min(mapped.len()).min(MAX_DOFS);
+    // Only the leading n×n block is read.
+    let square = |a: &Square<T>| {
+        let mut wide = [[0.0; MAX_DOFS]; MAX_DOFS];
+        for (w, r) in wide.iter_mut().zip(a).take(n) {
+            for (x, &v) in w.iter_mut().zip(r).take(n) {
+                *x = v.to_f64();
+            }
+        }
+        wide
+    };
+    let fused = fuse_full_f64(
+        &wide(joint),
+        &square(cov),
+        &wide(mapped),
+        &square(cov_star),
+        T::EPSILON.to_f64(),
+    )?;
     Some(Estimate {
         len: fused.len,
         mean: fused.mean.map(T::from_f64),
@@ -71,59 +88,66 @@ pub fn fuse_full<T: Real>(
     })
 }
 
-/// [`fuse_full`] in f64.
+/// [`fuse_full`] in f64, for covariances estimated in a scalar of machine epsilon `eps`.
 fn fuse_full_f64(
     joint: &Estimate<f64>,
     cov: &Square<f64>,
     mapped: &Estimate<f64>,
     cov_star: &Square<f64>,
+    eps: f64,
 ) -> Option<Estimate<f64>> {
     type T = f64;
     let n = joint.len().min(mapped.len()).min(MAX_DOFS);
+    // Σ and Σ* are sums over the members in the filter's scalar, each entry off by about eps
+    // times the covariances' size. Where both are near zero in some direction (the LMO maps a
+    // 3-dof task space onto 6 joints: Σ* has rank about 3) that rounding made Σ + Σ* indefinite
+    // in most steps of a `ur5` replay, and the fusion fell back to per-joint. A floor of
+    // 16 eps times the mean diagonal keeps the sum positive definite, and moves a
+    // well-conditioned fusion by no more than that.
+    let trace = (0..n).fold(T::ZERO, |acc, i| acc + cov[i][i] + cov_star[i][i]);
+    let floor = T::from_usize(16) * eps * trace / T::from_usize(n.max(1));
     let mut sum: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
     for i in 0..n {
         for j in 0..n {
             sum[i][j] = cov[i][j] + cov_star[i][j];
         }
+        sum[i][i] += floor;
     }
     if !cholesky_in_place(&mut sum, n) {
         return None;
     }
-    // K = Σ (Σ + Σ*)⁻¹, row by row: Kᵀ's column i is (Σ + Σ*)⁻¹ times Σ's column i (Σ and
-    // the sum are symmetric), and it is K's row i.
-    let mut gain: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
-    for (i, row) in gain.iter_mut().enumerate().take(n) {
-        for (g, cov_row) in row.iter_mut().zip(cov).take(n) {
-            *g = cov_row.get(i).copied().unwrap_or(T::ZERO);
+    // K = Σ S⁻¹ with S = Σ + Σ* + floor·I = L Lᵀ, row by row: row i is S⁻¹ times Σ's column
+    // i (S and Σ are symmetric). On the way, w = L⁻¹ Σ's column i gives the fused variance
+    // Σ̂_ii = Σ_ii − ‖w‖² (Σ̂ = Σ − Σ S⁻¹ Σ = Σ S⁻¹ (Σ* + floor·I)), or from the other side,
+    // (Σ* + floor·I)_ii less the same norm of its own column, whichever diagonal is smaller:
+    // the subtraction then loses no more than the ratio of the two to cancellation, in f64.
+    let column = |a: &Square<T>, i: usize, extra: T| -> [T; MAX_DOFS] {
+        let mut c = [T::ZERO; MAX_DOFS];
+        for (k, ck) in c.iter_mut().enumerate().take(n) {
+            *ck = a[k][i] + if k == i { extra } else { T::ZERO };
         }
-        crate::linalg::forward_substitute(&sum, row, n);
-        crate::linalg::backward_substitute(&sum, row, n);
-    }
-    // v A vᵀ for a row vector v.
-    let quadratic = |a: &Square<T>, v: &[T; MAX_DOFS]| -> T {
-        a.iter().zip(v).take(n).fold(T::ZERO, |acc, (row, &vi)| {
-            let av = row
-                .iter()
-                .zip(v)
-                .take(n)
-                .fold(T::ZERO, |s, (&r, &vj)| s + r * vj);
-            acc + vi * av
-        })
+        c
     };
+    let norm = |w: &[T; MAX_DOFS]| w.iter().take(n).fold(T::ZERO, |acc, &v| acc + v * v);
     let mut out = Estimate::empty(n);
-    for (i, k) in gain.iter().enumerate().take(n) {
-        let step = k
+    for i in 0..n {
+        let mut row = column(cov, i, T::ZERO);
+        crate::linalg::forward_substitute(&sum, &mut row, n);
+        let var = if cov[i][i] <= cov_star[i][i] + floor {
+            cov[i][i] - norm(&row)
+        } else {
+            let mut other = column(cov_star, i, floor);
+            crate::linalg::forward_substitute(&sum, &mut other, n);
+            cov_star[i][i] + floor - norm(&other)
+        };
+        out.var[i] = var.max_of(T::ZERO);
+        crate::linalg::backward_substitute(&sum, &mut row, n);
+        let step = row
             .iter()
             .zip(mapped.mean.iter().zip(&joint.mean))
             .take(n)
             .fold(T::ZERO, |acc, (&kij, (&ms, &m))| acc + kij * (ms - m));
         out.mean[i] = joint.mean[i] + step;
-        // Row i of I − K.
-        let mut rest = [T::ZERO; MAX_DOFS];
-        for (j, r) in rest.iter_mut().enumerate().take(n) {
-            *r = if i == j { T::ONE } else { T::ZERO } - k[j];
-        }
-        out.var[i] = (quadratic(cov, &rest) + quadratic(cov_star, k)).max_of(T::ZERO);
     }
     (0..n)
         .all(|i| out.mean[i].is_finite() && out.var[i].is_finite())
@@ -149,6 +173,31 @@ mod tests {
         // A huge but finite variance tends to the same answer.
         let (m, v) = fuse_dof(1.0, 1e12, 3.0, 0.5);
         assert!((m - 3.0).abs() < 1e-9 && (v - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn covariances_made_indefinite_by_rounding_still_fuse() {
+        // Σ* of rank 1 as f32 sums leave it, the off-diagonal one ulp above the diagonal
+        // (eigenvalues 0.5 and −3e-8), beside a Σ smaller than that rounding: the sum is
+        // indefinite, and the fusion had fallen back to per-joint.
+        let mut cov = [[0.0f32; MAX_DOFS]; MAX_DOFS];
+        let mut cov_star = [[0.0f32; MAX_DOFS]; MAX_DOFS];
+        let above = f32::from_bits(0.25f32.to_bits() + 1);
+        (cov[0][0], cov[1][1]) = (1e-8, 1e-8);
+        (cov_star[0][0], cov_star[1][1]) = (0.25, 0.25);
+        (cov_star[0][1], cov_star[1][0]) = (above, above);
+        let joint = Estimate::from_parts(&[0.1f32, 0.2], &[1e-8, 1e-8]);
+        let mapped = Estimate::from_parts(&[0.3f32, 0.1], &[0.25, 0.25]);
+        let fused = fuse_full(&joint, &cov, &mapped, &cov_star).expect("fused");
+        for i in 0..2 {
+            let (m, v) = (fused.mean()[i], fused.var()[i]);
+            let (lo, hi) = (
+                joint.mean()[i].min(mapped.mean()[i]),
+                joint.mean()[i].max(mapped.mean()[i]),
+            );
+            assert!((lo..=hi).contains(&m), "dof {i}: mean {m}");
+            assert!((0.0..=joint.var()[i]).contains(&v), "dof {i}: variance {v}");
+        }
     }
 
     #[test]

@@ -96,6 +96,55 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 
 /// Checks one output against the ensemble it was computed from.
 fn check_outputs(f: &common::VecFilter<f64>, out: &Output<f64>) {
+    let (task, joint, mapped) = member_outputs(f);
+    if f.params().fusion == Fusion::Full {
+        check_product(&joint, &mapped, out);
+    }
+    for (rows, est) in [
+        (task, &out.task),
+        (joint, &out.joint),
+        (mapped, &out.mapped),
+    ] {
+        let (mean, cov) = moments(&rows);
+        let k = mean.len();
+        assert_eq!(est.len(), k);
+        for i in 0..k {
+            assert!(close(est.mean()[i], mean[i], OUTPUT_TOLERANCE));
+            assert!(close(est.var()[i], cov[i * k + i], OUTPUT_TOLERANCE));
+        }
+    }
+}
+
+/// The product of the two joint-space Gaussians (eq. 7 with full covariances), from their
+/// moments computed here over the members in two passes, against the step's fused output.
+fn check_product(joint: &[Vec<f64>], mapped: &[Vec<f64>], out: &Output<f64>) {
+    use nalgebra::{Matrix2, Vector2};
+    let ((mu, c), (mu_s, c_s)) = (moments(joint), moments(mapped));
+    assert_eq!(mu.len(), 2, "a two-joint layout");
+    let (sigma, sigma_s) = (Matrix2::from_row_slice(&c), Matrix2::from_row_slice(&c_s));
+    let inv = (sigma + sigma_s).try_inverse().expect("Σ + Σ* invertible");
+    let mean = sigma_s * inv * Vector2::from_column_slice(&mu)
+        + sigma * inv * Vector2::from_column_slice(&mu_s);
+    let cov = sigma * inv * sigma_s;
+    for i in 0..2 {
+        assert!(
+            close(out.fused.mean()[i], mean[i], FULL_TOLERANCE),
+            "dof {i}: {} against {}",
+            out.fused.mean()[i],
+            mean[i]
+        );
+        assert!(
+            close(out.fused.var()[i], cov[(i, i)], FULL_TOLERANCE),
+            "dof {i}: variance {} against {}",
+            out.fused.var()[i],
+            cov[(i, i)]
+        );
+    }
+}
+
+/// Every member's task, joint and LMO-mapped values, computed here from its state.
+#[allow(clippy::type_complexity)]
+fn member_outputs(f: &common::VecFilter<f64>) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let lay = f.layout();
     let (t, j) = (lay.task().unwrap(), lay.joint().unwrap());
     let (dt, dj) = (
@@ -121,19 +170,7 @@ fn check_outputs(f: &common::VecFilter<f64>, out: &Output<f64>) {
         );
         task.push(xt);
     }
-    for (rows, est) in [
-        (task, &out.task),
-        (joint, &out.joint),
-        (mapped, &out.mapped),
-    ] {
-        let (mean, cov) = moments(&rows);
-        let k = mean.len();
-        assert_eq!(est.len(), k);
-        for i in 0..k {
-            assert!(close(est.mean()[i], mean[i], OUTPUT_TOLERANCE));
-            assert!(close(est.var()[i], cov[i * k + i], OUTPUT_TOLERANCE));
-        }
-    }
+    (task, joint, mapped)
 }
 
 #[test]
