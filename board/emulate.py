@@ -533,6 +533,8 @@ if not args.no_count:
               "ticks: the per-tick and per-step figures below are not to be trusted")
     if steps:
         worst = max(steps)
+        if os.environ.get("TANDEM_STEPS"):
+            print("  steps: " + " ".join(str(n) for n in steps))
         mean = sum(steps) / len(steps)
         print(f"  per filter step: in Filter::step ({copies(step)}, {len(step.spans)} address "
               f"ranges, callees included; its {len(step.entries)} entries summed per tick) "

@@ -21,6 +21,28 @@ pub const RAM_BYTES: usize = 128 * 1024;
 /// (RAM without `TANDEM_OUTPUT`, with the stack's high-water mark).
 pub const OTHER_RAM_BYTES: usize = 6_596;
 
+/// The largest filter step of the shipped image at the `ur5` size, in instructions, as
+/// `board/size.sh --deny-over-budget` measured it: diagonal fusion (the shipped assets) and
+/// `fusion = "full"` (a trained `ur5` model, `board/size.sh --assets`; board/README.md).
+pub const STEP_INSTRUCTIONS: (usize, usize) = (257_013, 439_735);
+/// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
+pub const STEP_BUDGET: usize = 300_000;
+/// The stack high-water mark of the full fusion at the `ur5` size, bytes (6,528 diagonal).
+pub const FULL_FUSION_STACK_BYTES: usize = 17_548;
+
+/// `n` with a comma between each group of three digits: 439,735.
+fn thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (k, c) in digits.chars().enumerate() {
+        if k > 0 && (digits.len() - k) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
 /// Bytes of `Storage<T, n, e, m>` for a scalar of `scalar_bytes`: the ensemble (e·n), the
 /// innovations (e·m) and the gain (m·n).
 pub fn storage_bytes(scalar_bytes: usize, n: usize, e: usize, m: usize) -> usize {
@@ -42,6 +64,8 @@ pub struct Needs {
     pub joints: Option<usize>,
     /// Sample rate of the training demos, `None` when the file does not say.
     pub rate_hz: Option<f64>,
+    /// Whether the model asks for the full-covariance fusion (`fusion = "full"`).
+    pub full_fusion: bool,
 }
 
 /// Whether the shipped image takes the model as is: `Ok` with the line saying so, or `Err`
@@ -118,9 +142,25 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         } else {
             String::new()
         };
+        let (diagonal, full) = STEP_INSTRUCTIONS;
+        let cost = if needs.full_fusion {
+            format!(
+                "; but with fusion = \"full\" a step takes about {} instructions there ({:.1} ms \
+                 at 168 MHz), over the {} budget the image is held to (diagonal: {}), and {} KiB \
+                 of stack",
+                thousands(full),
+                full as f64 * 1.3 / 168e3,
+                thousands(STEP_BUDGET),
+                thousands(diagonal),
+                FULL_FUSION_STACK_BYTES / 1024
+            )
+        } else {
+            String::new()
+        };
         Ok(format!(
             "the shipped image takes this model as is{rate}: {shipped}; copy it to \
-             board/assets/model.tdm and build"
+             board/assets/model.tdm and build (the emulated check also wants its expected.f32: \
+             board/README.md, Other assets){cost}"
         ))
     } else {
         Err((

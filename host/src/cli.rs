@@ -345,6 +345,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
             .and_then(|g| p.layout.spaces.get(g))
             .map(|s| usize::from(s.dofs)),
         rate_hz: meta.map(|m| m.rate_hz),
+        full_fusion: p.fusion == tandem_core::Fusion::Full,
     };
     match crate::board::verdict(&needs) {
         Ok(line) => {

@@ -60,6 +60,28 @@ fn inspect_shows_the_stored_settings_and_that_the_ur5_model_fits_the_shipped_boa
 }
 
 #[test]
+fn inspect_says_what_the_full_fusion_costs_on_the_board() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = inspect_ur5(
+        dir.path(),
+        &[("[lmo]", "[filter]\nfusion = \"full\"\n\n[lmo]")],
+    );
+    let verdict = line(&text, "board image");
+    assert!(
+        verdict.contains("the shipped image takes this model as is"),
+        "{verdict}"
+    );
+    assert!(
+        verdict.contains(
+            "but with fusion = \"full\" a step takes about 439,735 instructions there (3.4 ms at \
+             168 MHz), over the 300,000 budget the image is held to (diagonal: 257,013), and 17 \
+             KiB of stack"
+        ),
+        "{verdict}"
+    );
+}
+
+#[test]
 fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
     let dir = tempfile::tempdir().unwrap();
     let text = inspect_ur5(
