@@ -67,6 +67,100 @@
 //! assert_eq!(devices.actuator.commands(), ticks);
 //! assert_eq!(firmware.counters().updates, ticks);
 //! ```
+//!
+//! ## Your own hardware
+//!
+//! On a controller the four seams are the board's timer, the link to the tracker, the joint
+//! drives and a log. A sketch, compiled with the tests: a clock over a free-running 32-bit
+//! microsecond counter (a timer peripheral; widened to 64 bits across wraps), a sensor fed by
+//! the receive interrupt through a [`heapless::spsc`]-style queue (here a plain one), and an
+//! actuator that queues each command for the drives and holds on [`Actuator::stop`]. The
+//! model is `include_bytes!` in flash and the storage a `static` (see `board/src/main.rs`,
+//! which uses `static_cell` to take it without `unsafe`).
+//!
+//! ```
+//! use tandem_core::{Estimate, Storage};
+//! use tandem_firmware_sim::{Actuator, Clock, Config, Devices, Firmware, Sample, Sensor};
+//!
+//! /// A free-running µs counter (on a board: read the timer's count register).
+//! struct Timer {
+//!     high: u64,
+//!     last: u32,
+//!     counter: fn() -> u32,
+//! }
+//! impl Clock for Timer {
+//!     fn now_us(&mut self) -> u64 {
+//!         let now = (self.counter)();
+//!         if now < self.last {
+//!             self.high += 1 << 32; // the counter wrapped
+//!         }
+//!         self.last = now;
+//!         self.high | u64::from(now)
+//!     }
+//!     fn wait_until(&mut self, deadline_us: u64) {
+//!         while self.now_us() < deadline_us {
+//!             // on a board: `cortex_m::asm::wfi()` with the timer's compare interrupt armed
+//!         }
+//!     }
+//! }
+//!
+//! /// Frames the receive interrupt has parsed, oldest first (on a board: the consumer half of
+//! /// a lock-free queue the interrupt handler produces into).
+//! struct Tracker<'q> {
+//!     frames: &'q mut heapless::Deque<Sample<3>, 8>,
+//! }
+//! impl Sensor<3> for Tracker<'_> {
+//!     fn poll(&mut self, now_us: u64) -> Option<Sample<3>> {
+//!         match self.frames.front() {
+//!             Some(s) if s.time_us <= now_us => self.frames.pop_front(),
+//!             _ => None,
+//!         }
+//!     }
+//! }
+//!
+//! /// Six joint drives (on a board: one position target per drive on CAN or EtherCAT).
+//! struct Drives {
+//!     targets: [f32; 6],
+//!     holding: bool,
+//! }
+//! impl Actuator for Drives {
+//!     const JOINTS: usize = 6;
+//!     fn command(&mut self, command: &Estimate<f32>) {
+//!         self.targets.copy_from_slice(command.mean());
+//!         self.holding = false;
+//!     }
+//!     fn stop(&mut self) {
+//!         self.holding = true;
+//!     }
+//! }
+//!
+//! static MODEL: &[u8] =
+//!     include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../board/assets/model.tdm"));
+//! // A `static` on a board; on the heap in this test.
+//! let mut storage = Box::new(Storage::<f32, 158, 45, 3>::new());
+//! let mut frames = heapless::Deque::new();
+//! frames
+//!     .push_back(Sample { time_us: 1_000, values: [-0.45, -0.30, 0.20] })
+//!     .unwrap();
+//! static COUNT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+//! // A counter that runs 1000 µs per read, so that the test does not wait.
+//! let counter = || COUNT.fetch_add(1_000, std::sync::atomic::Ordering::Relaxed);
+//! let mut devices = Devices {
+//!     clock: Timer { high: 0, last: 0, counter },
+//!     sensor: Tracker { frames: &mut frames },
+//!     actuator: Drives { targets: [0.0; 6], holding: true },
+//!     log: (),
+//! };
+//! let mut firmware: Firmware<158, 45, 3> =
+//!     Firmware::boot(MODEL, &mut storage, Config::default(), &mut devices);
+//! assert_eq!(firmware.fault(), None); // else the drives hold and `fault_code()` says why
+//! for _ in 0..3 {
+//!     // on a board: `loop { firmware.tick(&mut devices); }`
+//!     firmware.tick(&mut devices);
+//! }
+//! assert!(!devices.actuator.holding);
+//! assert_eq!(firmware.counters().updates, 1); // the one frame; the other ticks predicted
+//! ```
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
