@@ -38,16 +38,16 @@ pub fn fuse<T: Real>(joint: &Estimate<T>, mapped: &Estimate<T>) -> Estimate<T> {
     out
 }
 
-/// The product of two Gaussians N(μ, Σ)·N(μ*, Σ*) over all joints: Σ̂ = Σ (Σ + Σ*)⁻¹ Σ*,
-/// μ̂ = Σ* (Σ + Σ*)⁻¹ μ + Σ (Σ + Σ*)⁻¹ μ*. `None` when Σ + Σ* is not positive definite (the
-/// caller falls back to [`fuse`]).
+/// The product of two Gaussians N(μ, Σ)·N(μ*, Σ* + D) over all joints: Σ̂ = Σ S⁻¹ (Σ* + D),
+/// μ̂ = μ + Σ S⁻¹ (μ* − μ) with S = Σ + Σ* + D, where D, 16 ε_T times the diagonal of Σ + Σ*,
+/// stands for the rounding of covariances estimated in `T`. `None` when S is not positive
+/// definite or the result is not finite (the caller falls back to [`fuse`]).
 ///
 /// Evaluated in f64 whatever `T` (a few hundred operations on at most 16×16 values), as the
-/// update of N(μ, Σ) by an observation μ* of noise Σ*: the gain K = Σ S⁻¹ from the Cholesky
-/// factor of S = Σ + Σ* (plus a floor of 16 ε_T times its mean diagonal, for the rounding of
-/// covariances estimated in `T`), μ̂ = μ + K (μ* − μ), and each variance as Σ_ii less a sum
-/// of squares from the same factor (or Σ*_ii less its own, whichever diagonal is smaller),
-/// clamped at 0. When the joint estimate is confident and the mapped one nearly singular, S is
+/// update of N(μ, Σ) by an observation μ* of noise Σ* + D: the gain K = Σ S⁻¹ from the
+/// Cholesky factor of S, μ̂ = μ + K (μ* − μ), and each variance as Σ_ii less a sum of squares
+/// from the same factor (or (Σ* + D)_ii less its own, whichever diagonal is smaller), clamped
+/// at 0. When the joint estimate is confident and the mapped one nearly singular, S is
 /// conditioned to 1e8 and more: the product form in f32 had commanded −1063 rad where the exact
 /// answer is 0.88, and the gain form in f32 was still off by radians (test
 /// `an_ill_conditioned_sum_fuses_near_the_exact_answer_in_f32`). f64 is IEEE arithmetic on the
@@ -98,29 +98,31 @@ fn fuse_full_f64(
 ) -> Option<Estimate<f64>> {
     type T = f64;
     let n = joint.len().min(mapped.len()).min(MAX_DOFS);
-    // Σ and Σ* are sums over the members in the filter's scalar, each entry off by about eps
-    // times the covariances' size. Where both are near zero in some direction (the LMO maps a
-    // 3-dof task space onto 6 joints: Σ* has rank about 3) that rounding made Σ + Σ* indefinite
-    // in most steps of a `ur5` replay, and the fusion fell back to per-joint. A floor of
-    // 16 eps times the mean diagonal keeps the sum positive definite, and moves a
-    // well-conditioned fusion by no more than that.
-    let trace = (0..n).fold(T::ZERO, |acc, i| acc + cov[i][i] + cov_star[i][i]);
-    let floor = T::from_usize(16) * eps * trace / T::from_usize(n.max(1));
+    // Σ and Σ* are sums over the members in the filter's scalar, entry (i, j) off by about
+    // eps·√(S_ii S_jj). Where both are near zero in some direction (the LMO maps a 3-dof task
+    // space onto 6 joints: Σ* has rank about 3) that rounding made Σ + Σ* indefinite in most
+    // steps of a `ur5` replay, and the fusion fell back to per-joint. A floor of 16 eps times
+    // each joint's own diagonal keeps the sum positive definite: the same relative floor on
+    // every joint whatever its scale, so a fusion that is well conditioned joint by joint moves
+    // by about 16 eps relative.
+    let mut floor = [T::ZERO; MAX_DOFS];
     let mut sum: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
     for i in 0..n {
         for j in 0..n {
             sum[i][j] = cov[i][j] + cov_star[i][j];
         }
-        sum[i][i] += floor;
+        floor[i] = T::from_usize(16) * eps * sum[i][i];
+        sum[i][i] += floor[i];
     }
     if !cholesky_in_place(&mut sum, n) {
         return None;
     }
-    // K = Σ S⁻¹ with S = Σ + Σ* + floor·I = L Lᵀ, row by row: row i is S⁻¹ times Σ's column
-    // i (S and Σ are symmetric). On the way, w = L⁻¹ Σ's column i gives the fused variance
-    // Σ̂_ii = Σ_ii − ‖w‖² (Σ̂ = Σ − Σ S⁻¹ Σ = Σ S⁻¹ (Σ* + floor·I)), or from the other side,
-    // (Σ* + floor·I)_ii less the same norm of its own column, whichever diagonal is smaller:
-    // the subtraction then loses no more than the ratio of the two to cancellation, in f64.
+    // K = Σ S⁻¹ with S = Σ + Σ* + D = L Lᵀ (D the floor), row by row: row i is S⁻¹ times Σ's
+    // column i (S and Σ are symmetric). On the way, w = L⁻¹ Σ's column i gives the fused
+    // variance Σ̂_ii = Σ_ii − ‖w‖² (Σ̂ = Σ − Σ S⁻¹ Σ = Σ S⁻¹ (Σ* + D)), or from the other side,
+    // (Σ* + D)_ii less the same norm of its own column, whichever diagonal is smaller. The
+    // subtraction cancels digits where the two estimates are strongly correlated (3 of f64's
+    // 16 for a correlation of 0.999); the clamp at 0 catches the rest.
     let column = |a: &Square<T>, i: usize, extra: T| -> [T; MAX_DOFS] {
         let mut c = [T::ZERO; MAX_DOFS];
         for (k, ck) in c.iter_mut().enumerate().take(n) {
@@ -133,12 +135,12 @@ fn fuse_full_f64(
     for i in 0..n {
         let mut row = column(cov, i, T::ZERO);
         crate::linalg::forward_substitute(&sum, &mut row, n);
-        let var = if cov[i][i] <= cov_star[i][i] + floor {
+        let var = if cov[i][i] <= cov_star[i][i] + floor[i] {
             cov[i][i] - norm(&row)
         } else {
-            let mut other = column(cov_star, i, floor);
+            let mut other = column(cov_star, i, floor[i]);
             crate::linalg::forward_substitute(&sum, &mut other, n);
-            cov_star[i][i] + floor - norm(&other)
+            cov_star[i][i] + floor[i] - norm(&other)
         };
         out.var[i] = var.max_of(T::ZERO);
         crate::linalg::backward_substitute(&sum, &mut row, n);
@@ -173,6 +175,23 @@ mod tests {
         // A huge but finite variance tends to the same answer.
         let (m, v) = fuse_dof(1.0, 1e12, 3.0, 0.5);
         assert!((m - 3.0).abs() < 1e-9 && (v - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_rounding_floor_is_each_joints_own() {
+        // Two joints on different scales, both estimates alike: each joint's fusion halves its
+        // variance and meets half way. A floor from the mean diagonal (2e-6 here) had drowned
+        // the small joint's variances and left its mean at 5e-4.
+        let mut cov = [[0.0f32; MAX_DOFS]; MAX_DOFS];
+        (cov[0][0], cov[1][1]) = (1e-9, 1.0);
+        let joint = Estimate::from_parts(&[0.0f32, 0.0], &[1e-9, 1.0]);
+        let mapped = Estimate::from_parts(&[1.0f32, 1.0], &[1e-9, 1.0]);
+        let fused = fuse_full(&joint, &cov, &mapped, &cov).expect("fused");
+        for (i, var) in [(0, 5e-10), (1, 0.5)] {
+            let (m, v) = (f64::from(fused.mean()[i]), f64::from(fused.var()[i]));
+            assert!((m - 0.5).abs() < 1e-5, "dof {i}: mean {m}");
+            assert!((v - var).abs() < 1e-5 * var, "dof {i}: variance {v}");
+        }
     }
 
     #[test]
