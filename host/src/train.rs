@@ -159,6 +159,25 @@ impl Range {
         }
     }
 
+    /// Whether `v`, rounded to the scalar, is finite: what a model value that is not state
+    /// needs.
+    fn finite(&self, v: f64) -> bool {
+        if self.scalar == "f64" {
+            v.is_finite()
+        } else {
+            f32::from_f64(v).is_finite()
+        }
+    }
+
+    fn describe_finite(&self) -> String {
+        let largest = if self.scalar == "f64" {
+            f64::MAX
+        } else {
+            f64::from(f32::MAX)
+        };
+        format!("what an {} model holds (±{})", self.scalar, sci(largest))
+    }
+
     fn describe(&self) -> String {
         let limit = if self.scalar == "f64" {
             f64::LIMIT
@@ -214,8 +233,10 @@ fn check_values(
     Ok(())
 }
 
-/// A test demo value the model cannot take, as for a training demo: the filter would refuse
-/// the sample and the f64 baselines carry it into their figures. Empty cells are missing values.
+/// A test demo value beyond the model scalar's range (±1e6 for f32), as for a training demo: a
+/// glitch or a unit the model was not trained in, which the f64 baselines carry into their
+/// figures (and which the f32 filter refuses past 3.4e38). Stricter than `tandem infer`, which
+/// streams any value the scalar holds. Empty cells are missing values.
 ///
 /// # Errors
 /// [`Error::MissingColumn`]; [`Error::Range`] naming the demo, the column and the sample.
@@ -224,39 +245,41 @@ pub(crate) fn check_test_values(demo: &Demo, config: &Config) -> Result<()> {
     check_values(demo, config, &cols, &Range::of(config), true)
 }
 
-/// The noise and gate values the model file would hold, each within the scalar's range, or an
-/// error naming the config key that set it (the encoder's own refusal names none, and an f32
-/// model holds values far beyond what its updates can add to: `noise.lmo = 1e30` trained, then
-/// every update overflowed).
+/// The noise and gate values the model file would hold, or an error naming the config key
+/// that set a value the model cannot take (the encoder's own refusal names none). The LMO noise
+/// is added to the state every sample, so it must lie within the state's range
+/// (`noise.lmo = 1e30` trained, then every update overflowed); the others are not state (a
+/// variance in the observed units², a gate on the NIS, a phase sd the predict clamps) and need
+/// only be finite in the model's scalar.
 fn check_noise(config: &Config, params: &Params<f64>, range: &Range) -> Result<()> {
-    let beyond = |text: String| {
-        Err(Error::Training(format!(
-            "config `{}`: {text}, beyond {}",
-            config.name,
+    let refuse = |text: String| Err(Error::Training(format!("config `{}`: {text}", config.name)));
+    if !range.holds(config.noise.lmo) {
+        return refuse(format!(
+            "noise.lmo = {} is beyond {} (it is added to the state every sample)",
+            sci(config.noise.lmo),
             range.describe()
-        )))
-    };
-    let plain = |key: &str, v: f64| {
-        if range.holds(v) {
+        ));
+    }
+    let finite = |key: &str, v: f64| {
+        if range.finite(v) {
             Ok(())
         } else {
-            Err(Error::Training(format!(
-                "config `{}`: {key} = {} is beyond {}",
-                config.name,
+            refuse(format!(
+                "{key} = {} is beyond {}",
                 sci(v),
-                range.describe()
-            )))
+                range.describe_finite()
+            ))
         }
     };
-    plain("noise.phase", config.noise.phase)?;
-    plain("noise.lmo", config.noise.lmo)?;
-    plain("filter.gate", config.filter.gate)?;
+    finite("noise.phase", config.noise.phase)?;
+    finite("filter.gate", config.filter.gate)?;
     let sd = params.noise.phase_velocity;
-    if !range.holds(sd) {
-        return beyond(format!(
-            "noise.phase_velocity = {} gives a phase velocity sd of {} per sample",
+    if !range.finite(sd) {
+        return refuse(format!(
+            "noise.phase_velocity = {} gives a phase velocity sd of {} per sample, beyond {}",
             sci(config.noise.phase_velocity),
-            sci(sd)
+            sci(sd),
+            range.describe_finite()
         ));
     }
     let observed = config
@@ -266,28 +289,30 @@ fn check_noise(config: &Config, params: &Params<f64>, range: &Range) -> Result<(
         .filter(|(_, role)| *role == Role::Observed)
         .flat_map(|(space, _)| &space.columns);
     for (column, &r) in observed.zip(&params.measurement_variance) {
-        if range.holds(r) {
+        if range.finite(r) {
             continue;
         }
-        return match &config.noise.measurement {
-            Some(_) => Err(Error::Training(format!(
-                "config `{}`: noise.measurement = {} for `{column}` is beyond {}",
-                config.name,
+        return refuse(match &config.noise.measurement {
+            Some(_) => format!(
+                "noise.measurement = {} for `{column}` is beyond {}",
                 sci(r),
-                range.describe()
-            ))),
-            None if r <= config.noise.measurement_floor => beyond(format!(
-                "noise.measurement_floor = {} gives `{column}` a measurement variance of {}",
+                range.describe_finite()
+            ),
+            None if r <= config.noise.measurement_floor => format!(
+                "noise.measurement_floor = {} gives `{column}` a measurement variance of {}, \
+                 beyond {}",
                 sci(config.noise.measurement_floor),
-                sci(r)
-            )),
-            None => beyond(format!(
+                sci(r),
+                range.describe_finite()
+            ),
+            None => format!(
                 "noise.measurement_scale = {} gives `{column}` a measurement variance of {} \
-                 (the scale times the fit's mean squared residual)",
+                 (the scale times the fit's mean squared residual), beyond {}",
                 sci(config.noise.measurement_scale),
-                sci(r)
-            )),
-        };
+                sci(r),
+                range.describe_finite()
+            ),
+        });
     }
     Ok(())
 }
@@ -590,17 +615,36 @@ mod tests {
     use super::*;
 
     #[test]
+    fn noise_that_is_not_state_may_be_large() {
+        // A measurement variance in µm² (2 mm sd) or a wide gate: not state, so not bound by
+        // the state's ±1e6, only by what the scalar holds. They had been refused.
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        type Set = fn(&mut Config);
+        let cases: [Set; 3] = [
+            |c| c.noise.measurement = Some(vec![4e6]),
+            |c| c.noise.measurement_scale = 1e12,
+            |c| c.filter.gate = 1e9,
+        ];
+        for set in cases {
+            let mut config = Config::built_in("handwriting").unwrap();
+            set(&mut config);
+            train(&data.train, &config).unwrap();
+        }
+    }
+
+    #[test]
     fn noise_beyond_the_range_names_its_key() {
         let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
         type Set = fn(&mut Config);
         let cases: [(Set, &str); 7] = [
             (
                 |c| c.noise.lmo = 1e30,
-                "noise.lmo = 1e30 is beyond the f32 model's range ±1e6",
+                "noise.lmo = 1e30 is beyond the f32 model's range ±1e6 (it is added to the \
+                 state every sample)",
             ),
             (
                 |c| c.noise.phase = 1e300,
-                "noise.phase = 1e300 is beyond the f32 model's range ±1e6",
+                "noise.phase = 1e300 is beyond what an f32 model holds (±3.403e38)",
             ),
             (
                 |c| c.noise.phase_velocity = 1e300,
@@ -612,15 +656,16 @@ mod tests {
             ),
             (
                 |c| c.noise.measurement_floor = 1e300,
-                "noise.measurement_floor = 1e300 gives `x` a measurement variance of 1e300",
+                "noise.measurement_floor = 1e300 gives `x` a measurement variance of 1e300, \
+                 beyond what an f32 model holds (±3.403e38)",
             ),
             (
                 |c| c.noise.measurement = Some(vec![1e300]),
-                "noise.measurement = 1e300 for `x` is beyond the f32 model's range ±1e6",
+                "noise.measurement = 1e300 for `x` is beyond what an f32 model holds (±3.403e38)",
             ),
             (
                 |c| c.filter.gate = 1e300,
-                "filter.gate = 1e300 is beyond the f32 model's range ±1e6",
+                "filter.gate = 1e300 is beyond what an f32 model holds (±3.403e38)",
             ),
         ];
         for (set, message) in cases {
