@@ -24,11 +24,11 @@ pub const OTHER_RAM_BYTES: usize = 6_596;
 /// The largest filter step of the shipped image at the `ur5` size, in instructions, as
 /// `board/size.sh --deny-over-budget` measured it: diagonal fusion (the shipped assets) and
 /// `fusion = "full"` (a trained `ur5` model, `board/size.sh --assets`; board/README.md).
-pub const STEP_INSTRUCTIONS: (usize, usize) = (257_013, 439_735);
+pub const STEP_INSTRUCTIONS: (usize, usize) = (257_013, 439_019);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;
 /// The stack high-water mark of the full fusion at the `ur5` size, bytes (6,528 diagonal).
-pub const FULL_FUSION_STACK_BYTES: usize = 17_548;
+pub const FULL_FUSION_STACK_BYTES: usize = 17_676;
 
 /// `n` with a comma between each group of three digits: 439,735.
 fn thousands(n: usize) -> String {
@@ -146,8 +146,8 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         let cost = if needs.full_fusion {
             format!(
                 "; but with fusion = \"full\" a step takes about {} instructions there ({:.1} ms \
-                 at 168 MHz), over the {} budget the image is held to (diagonal: {}), and {} KiB \
-                 of stack",
+                 at 168 MHz and 1.3 cycles an instruction), over the {} budget the image is held \
+                 to (diagonal: {}), and {} KiB of stack",
                 thousands(full),
                 full as f64 * 1.3 / 168e3,
                 thousands(STEP_BUDGET),

@@ -523,39 +523,43 @@ fn check_basis(s: &SpaceConfig) -> std::result::Result<(), String> {
     Ok(())
 }
 
-/// The config's spelling of each role (`space.role`), both ways.
-const ROLES: [(&str, Role); 4] = [
-    ("observed", Role::Observed),
-    ("task", Role::Task),
-    ("joint", Role::Joint),
-    ("other", Role::Other),
-];
+/// Every role, in the order the error for an unknown one lists them.
+const ROLES: [Role; 4] = [Role::Observed, Role::Task, Role::Joint, Role::Other];
 
-/// The config's spelling of each fusion mode (`filter.fusion`), both ways.
-const FUSIONS: [(&str, Fusion); 2] = [("diagonal", Fusion::Diagonal), ("full", Fusion::Full)];
+/// Every fusion mode, likewise.
+const FUSIONS: [Fusion; 2] = [Fusion::Diagonal, Fusion::Full];
 
-/// `role` as a config spells it.
+/// `role` as a config spells it (`space.role`): the one place the spellings are written, and a
+/// `match`, so that a new role does not build without one.
 pub(crate) fn role_key(role: Role) -> &'static str {
-    ROLES
-        .iter()
-        .find(|(_, r)| *r == role)
-        .map_or("other", |(key, _)| key)
-}
-
-/// `fusion` as a config spells it.
-pub(crate) fn fusion_key(fusion: Fusion) -> &'static str {
-    FUSIONS
-        .iter()
-        .find(|(_, f)| *f == fusion)
-        .map_or("diagonal", |(key, _)| key)
-}
-
-/// The value of `key` spelt `s` in `table`, or an error listing the spellings.
-fn parse_key<V: Copy>(table: &[(&str, V)], key: &str, s: &str) -> std::result::Result<V, String> {
-    if let Some((_, v)) = table.iter().find(|(k, _)| *k == s) {
-        return Ok(*v);
+    match role {
+        Role::Observed => "observed",
+        Role::Task => "task",
+        Role::Joint => "joint",
+        Role::Other => "other",
     }
-    let names: Vec<String> = table.iter().map(|(k, _)| format!("\"{k}\"")).collect();
+}
+
+/// `fusion` as a config spells it (`filter.fusion`), as [`role_key`].
+pub(crate) fn fusion_key(fusion: Fusion) -> &'static str {
+    match fusion {
+        Fusion::Diagonal => "diagonal",
+        Fusion::Full => "full",
+    }
+}
+
+/// The value of `all` whose spelling `spell` gives is `s`, or an error for `key` listing the
+/// spellings.
+fn parse_key<V: Copy>(
+    all: &[V],
+    spell: fn(V) -> &'static str,
+    key: &str,
+    s: &str,
+) -> std::result::Result<V, String> {
+    if let Some(&v) = all.iter().find(|&&v| spell(v) == s) {
+        return Ok(v);
+    }
+    let names: Vec<String> = all.iter().map(|&v| format!("\"{}\"", spell(v))).collect();
     let list = match names.split_last() {
         Some((last, [])) => last.clone(),
         Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
@@ -565,11 +569,11 @@ fn parse_key<V: Copy>(table: &[(&str, V)], key: &str, s: &str) -> std::result::R
 }
 
 fn parse_role(s: &str) -> std::result::Result<Role, String> {
-    parse_key(&ROLES, "role", s)
+    parse_key(&ROLES, role_key, "role", s)
 }
 
 fn parse_fusion(s: &str) -> std::result::Result<Fusion, String> {
-    parse_key(&FUSIONS, "filter.fusion", s)
+    parse_key(&FUSIONS, fusion_key, "filter.fusion", s)
 }
 
 #[cfg(test)]
@@ -591,11 +595,20 @@ mod tests {
 
     #[test]
     fn every_role_and_fusion_mode_reads_back_from_its_key() {
-        for (key, role) in ROLES {
-            assert_eq!(parse_role(role_key(role)), Ok(role), "{key}");
+        // A new variant fails to build here until it is in ROLES / FUSIONS.
+        let listed = |r: Role| match r {
+            Role::Observed | Role::Task | Role::Joint | Role::Other => ROLES.contains(&r),
+        };
+        for role in ROLES {
+            assert!(listed(role));
+            assert_eq!(parse_role(role_key(role)), Ok(role));
         }
-        for (key, fusion) in FUSIONS {
-            assert_eq!(parse_fusion(fusion_key(fusion)), Ok(fusion), "{key}");
+        let listed = |f: Fusion| match f {
+            Fusion::Diagonal | Fusion::Full => FUSIONS.contains(&f),
+        };
+        for fusion in FUSIONS {
+            assert!(listed(fusion));
+            assert_eq!(parse_fusion(fusion_key(fusion)), Ok(fusion));
         }
     }
 

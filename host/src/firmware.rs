@@ -60,7 +60,8 @@ impl Replay {
 /// observed columns at 120 Hz; also runs the host filter on the same rows.
 ///
 /// # Errors
-/// Reading or model errors; [`Error::Step`] for a malformed row. A model of another size than
+/// Reading or model errors; [`Error::Step`] for a malformed row, [`Error::Range`] for a number
+/// the f32 filter cannot hold. A model of another size than
 /// `ur5` boots to a fault code (in [`Replay::fault`]), not an error.
 pub fn replay(model_bytes: &[u8], config: &Config, demo: &Demo) -> Result<Replay> {
     let s = streams(demo, config)?;

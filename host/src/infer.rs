@@ -126,7 +126,8 @@ pub fn run<T: Real>(
 ///
 /// # Errors
 /// [`Error::Step`] for a sample the filter rejects as malformed (wrong length, not finite),
-/// named `sample K` (from 1) of `path`.
+/// named `sample K` (from 1) of `path`; [`Error::Range`] for a number the model's scalar cannot
+/// hold (1e39 in an f32 model).
 pub fn run_steps<T: Real>(
     filter: &mut HostFilter<T>,
     rows: &[Vec<f64>],
@@ -144,7 +145,8 @@ pub fn run_steps<T: Real>(
 ///
 /// # Errors
 /// [`Error::Step`] for a sample the filter rejects as malformed (wrong length, not finite),
-/// naming `path` and the sample's place `at()` (`row L` of a CSV file: [`Demo::sample_at`]).
+/// naming `path` and the sample's place `at()` (`row L` of a CSV file: [`Demo::sample_at`]);
+/// [`Error::Range`] for a number the model's scalar cannot hold (1e39 in an f32 model).
 pub fn step_sample<T: Real>(
     filter: &mut HostFilter<T>,
     row: &[f64],

@@ -73,9 +73,9 @@ fn inspect_says_what_the_full_fusion_costs_on_the_board() {
     );
     assert!(
         verdict.contains(
-            "but with fusion = \"full\" a step takes about 439,735 instructions there (3.4 ms at \
-             168 MHz), over the 300,000 budget the image is held to (diagonal: 257,013), and 17 \
-             KiB of stack"
+            "but with fusion = \"full\" a step takes about 439,019 instructions there (3.4 ms at \
+             168 MHz and 1.3 cycles an instruction), over the 300,000 budget the image is held \
+             to (diagonal: 257,013), and 17 KiB of stack"
         ),
         "{verdict}"
     );
