@@ -27,8 +27,10 @@ pub const OTHER_RAM_BYTES: usize = 6_596;
 pub const STEP_INSTRUCTIONS: (usize, usize) = (257_013, 439_019);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;
-/// The stack high-water mark of the full fusion at the `ur5` size, bytes (6,528 diagonal).
+/// The stack high-water mark of the full fusion at the `ur5` size, bytes.
 pub const FULL_FUSION_STACK_BYTES: usize = 17_676;
+/// The same for the diagonal fusion (part of [`OTHER_RAM_BYTES`]).
+pub const DIAGONAL_STACK_BYTES: usize = 6_528;
 
 /// `n` with a comma between each group of three digits: 439,735.
 fn thousands(n: usize) -> String {
@@ -90,7 +92,12 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         .collect();
     if !sizes.is_empty() {
         let storage = storage_bytes(4, needs.n, needs.e, needs.m);
-        let total = storage + OTHER_RAM_BYTES;
+        let deeper = if needs.full_fusion {
+            FULL_FUSION_STACK_BYTES - DIAGONAL_STACK_BYTES
+        } else {
+            0
+        };
+        let total = storage + OTHER_RAM_BYTES + deeper;
         let kib = |bytes: usize| bytes as f64 / 1024.0;
         let room = if total <= RAM_BYTES {
             format!("of the board's {} KiB", RAM_BYTES / 1024)
@@ -136,24 +143,25 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         )),
         Some(_) | None => {}
     }
+    let (diagonal, full) = STEP_INSTRUCTIONS;
+    let cost = format!(
+        "a step takes about {} instructions there ({:.1} ms at 168 MHz \
+         and 1.3 cycles an instruction), over the {} budget the image is held to (diagonal: {}), \
+         and {} KiB of stack",
+        thousands(full),
+        full as f64 * 1.3 / 168e3,
+        thousands(STEP_BUDGET),
+        thousands(diagonal),
+        FULL_FUSION_STACK_BYTES / 1024
+    );
     if changes.is_empty() {
         let rate = if needs.rate_hz.is_none() {
             format!(", if it was trained on {RATE_HZ} Hz demos (the file does not say its rate)")
         } else {
             String::new()
         };
-        let (diagonal, full) = STEP_INSTRUCTIONS;
         let cost = if needs.full_fusion {
-            format!(
-                "; but with fusion = \"full\" a step takes about {} instructions there ({:.1} ms \
-                 at 168 MHz and 1.3 cycles an instruction), over the {} budget the image is held \
-                 to (diagonal: {}), and {} KiB of stack",
-                thousands(full),
-                full as f64 * 1.3 / 168e3,
-                thousands(STEP_BUDGET),
-                thousands(diagonal),
-                FULL_FUSION_STACK_BYTES / 1024
-            )
+            format!("; but with fusion = \"full\" {cost}")
         } else {
             String::new()
         };
@@ -163,6 +171,12 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
              board/README.md, Other assets){cost}"
         ))
     } else {
+        if needs.full_fusion {
+            changes.push(format!(
+                "fusion = \"full\": {cost} (at the ur5 size); fusion = \"diagonal\" fits the \
+                 budget"
+            ));
+        }
         Err((
             format!("the shipped image cannot take this model; it is built for {shipped}:"),
             changes,

@@ -105,7 +105,10 @@ fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
         "scalar = \"f32\"",
         "E = 10",
         "Storage<f32, 158, 10, 3>",
-        "of RAM, about 15 KiB with the rest of the image, of the board's 128 KiB",
+        // 15 KiB with the diagonal fusion's stack; the full fusion's is 11 KiB deeper.
+        "of RAM, about 25 KiB with the rest of the image, of the board's 128 KiB",
+        "fusion = \"full\": a step takes about 439,019 instructions there",
+        "fusion = \"diagonal\" fits the budget",
         "60 Hz",
         "RATE_HZ",
     ] {
