@@ -169,6 +169,15 @@ impl Range {
         }
     }
 
+    /// Whether `v` (not zero) rounds to 0 in the scalar.
+    fn zero(&self, v: f64) -> bool {
+        if self.scalar == "f64" {
+            v == 0.0
+        } else {
+            f32::from_f64(v) == 0.0
+        }
+    }
+
     fn describe_finite(&self) -> String {
         let largest = if self.scalar == "f64" {
             f64::MAX
@@ -289,6 +298,20 @@ fn check_noise(config: &Config, params: &Params<f64>, range: &Range) -> Result<(
         .filter(|(_, role)| *role == Role::Observed)
         .flat_map(|(space, _)| &space.columns);
     for (column, &r) in observed.zip(&params.measurement_variance) {
+        // A variance must stay positive in the scalar too (1e-50 is 0 in f32).
+        if range.zero(r) {
+            let key = if config.noise.measurement.is_some() {
+                "noise.measurement"
+            } else {
+                "noise.measurement_floor"
+            };
+            return refuse(format!(
+                "{key} gives `{column}` a measurement variance of {}, which is 0 in an {} model; \
+                 a variance must be positive",
+                sci(r),
+                range.scalar
+            ));
+        }
         if range.finite(r) {
             continue;
         }
@@ -636,7 +659,12 @@ mod tests {
     fn noise_beyond_the_range_names_its_key() {
         let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
         type Set = fn(&mut Config);
-        let cases: [(Set, &str); 7] = [
+        let cases: [(Set, &str); 8] = [
+            (
+                |c| c.noise.measurement = Some(vec![1e-50]),
+                "noise.measurement gives `x` a measurement variance of 1e-50, which is 0 in an \
+                 f32 model; a variance must be positive",
+            ),
             (
                 |c| c.noise.lmo = 1e30,
                 "noise.lmo = 1e30 is beyond the f32 model's range ±1e6 (it is added to the \
