@@ -143,35 +143,34 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         )),
         Some(_) | None => {}
     }
-    let (diagonal, full) = STEP_INSTRUCTIONS;
-    let cost = format!(
-        "a step takes about {} instructions there ({:.1} ms at 168 MHz \
-         and 1.3 cycles an instruction), over the {} budget the image is held to (diagonal: {}), \
-         and {} KiB of stack",
-        thousands(full),
-        full as f64 * 1.3 / 168e3,
-        thousands(STEP_BUDGET),
-        thousands(diagonal),
-        FULL_FUSION_STACK_BYTES / 1024
-    );
+    // What the full fusion costs there, for a model that asks for it.
+    let cost = needs.full_fusion.then(|| {
+        let (diagonal, full) = STEP_INSTRUCTIONS;
+        format!(
+            "a step takes about {} instructions there ({:.1} ms at 168 MHz and 1.3 cycles an \
+             instruction), over the {} budget the image is held to (diagonal: {}), and {} KiB \
+             of stack",
+            thousands(full),
+            full as f64 * 1.3 / 168e3,
+            thousands(STEP_BUDGET),
+            thousands(diagonal),
+            FULL_FUSION_STACK_BYTES / 1024
+        )
+    });
     if changes.is_empty() {
         let rate = if needs.rate_hz.is_none() {
             format!(", if it was trained on {RATE_HZ} Hz demos (the file does not say its rate)")
         } else {
             String::new()
         };
-        let cost = if needs.full_fusion {
-            format!("; but with fusion = \"full\" {cost}")
-        } else {
-            String::new()
-        };
+        let cost = cost.map_or_else(String::new, |c| format!("; but with fusion = \"full\" {c}"));
         Ok(format!(
             "the shipped image takes this model as is{rate}: {shipped}; copy it to \
              board/assets/model.tdm and build (the emulated check also wants its expected.f32: \
              board/README.md, Other assets){cost}"
         ))
     } else {
-        if needs.full_fusion {
+        if let Some(cost) = cost {
             changes.push(format!(
                 "fusion = \"full\": {cost} (at the ur5 size); fusion = \"diagonal\" fits the \
                  budget"

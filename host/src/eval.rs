@@ -459,10 +459,8 @@ fn run_baselines(
 
     // IP, single space: O+T and O+J; a config without that space, or an IP that cannot be
     // built from the model, is recorded in `skipped` with the reason.
-    for (name, role, word) in [
-        ("ip-task", Role::Task, "task"),
-        ("ip-joint", Role::Joint, "joint"),
-    ] {
+    for (name, role) in [("ip-task", Role::Task), ("ip-joint", Role::Joint)] {
+        let word = crate::config::role_key(role);
         let ip = if layout.spaces.iter().any(|s| s.role == role) {
             Ip::new(model, role).map_err(|e| e.to_string())
         } else {

@@ -159,23 +159,24 @@ impl Range {
         }
     }
 
+    /// `v` rounded to the scalar (exactly, back in f64).
+    fn round(&self, v: f64) -> f64 {
+        if self.scalar == "f64" {
+            v
+        } else {
+            f32::from_f64(v).to_f64()
+        }
+    }
+
     /// Whether `v`, rounded to the scalar, is finite: what a model value that is not state
     /// needs.
     fn finite(&self, v: f64) -> bool {
-        if self.scalar == "f64" {
-            v.is_finite()
-        } else {
-            f32::from_f64(v).is_finite()
-        }
+        self.round(v).is_finite()
     }
 
     /// Whether `v` (not zero) rounds to 0 in the scalar.
     fn zero(&self, v: f64) -> bool {
-        if self.scalar == "f64" {
-            v == 0.0
-        } else {
-            f32::from_f64(v) == 0.0
-        }
+        self.round(v) == 0.0
     }
 
     fn describe_finite(&self) -> String {
@@ -291,13 +292,11 @@ fn check_noise(config: &Config, params: &Params<f64>, range: &Range) -> Result<(
             range.describe_finite()
         ));
     }
-    let observed = config
-        .spaces
+    for (column, &r) in config
+        .observed_columns()
         .iter()
-        .zip(config.roles())
-        .filter(|(_, role)| *role == Role::Observed)
-        .flat_map(|(space, _)| &space.columns);
-    for (column, &r) in observed.zip(&params.measurement_variance) {
+        .zip(&params.measurement_variance)
+    {
         // A variance must stay positive in the scalar too (1e-50 is 0 in f32).
         if range.zero(r) {
             let key = if config.noise.measurement.is_some() {
