@@ -13,6 +13,11 @@
 #   board/size.sh --assets DIR       build with DIR's model.tdm and recording.f32 in place of
 #                                    board/assets' (TANDEM_BOARD_ASSETS), compare the run with
 #                                    DIR/expected.f32 (e.g. a folder make_assets wrote)
+#   board/size.sh --check-figures diagonal|full
+#                                    as --instructions, and fail when the largest step, the
+#                                    stack high-water mark or the other RAM is more than 2 % off
+#                                    what host/src/board.rs quotes for that fusion (the figures
+#                                    `tandem inspect` prints); `full` wants full-fusion assets
 #
 # Needs only cargo and python3 (the ELF is parsed with Python's standard library). Where the
 # `unicorn` Python package is installed, the image is also run (emulate.py) and the stack
@@ -30,6 +35,15 @@ while [ $# -gt 0 ]; do
         --no-build) build=0 ;;
         --instructions) count= ;;
         --deny-over-budget) count=--deny-over-budget ;;
+        --check-figures)
+            case "${2:-}" in
+                diagonal | full) ;;
+                *) echo "error: --check-figures needs diagonal or full" >&2; exit 2 ;;
+            esac
+            [ "$count" = --no-count ] && count=
+            args+=(--check-figures "$2")
+            shift
+            ;;
         --assets)
             [ $# -gt 1 ] || { echo "error: --assets needs a folder" >&2; exit 2; }
             assets="$(cd "$2" && pwd)" || exit 2
@@ -50,6 +64,8 @@ case " ${args[*]-} " in
     *)
         if run="$(python3 "$here/emulate.py" ${count:+"$count"} "$elf" "$assets/expected.f32" 2>/dev/null)"; then
             args+=(--stack "$(sed -n 's/^stack_used //p' <<<"$run")")
+            step_max="$(sed -nE 's/.*per filter step:.* max ([0-9,]+) over.*/\1/p' <<<"$run" | tr -d ,)"
+            [ -n "$step_max" ] && args+=(--step-max "$step_max")
             echo "emulated run (emulate.py):"
             sed 's/^/  /' <<<"$run"
         elif [ -n "$run" ]; then
@@ -59,18 +75,21 @@ case " ${args[*]-} " in
         fi
         ;;
 esac
-PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" exec python3 - "$elf" "$assets" ${args[@]+"${args[@]}"} <<'PY'
+PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" exec python3 - "$elf" "$assets" "$(cd "$here/.." && pwd)/host/src/board.rs" ${args[@]+"${args[@]}"} <<'PY'
 import re, sys
 from pathlib import Path
 
 from elfinfo import SHF_ALLOC, SHF_WRITE, SHT_NOBITS, STT_FUNC, Elf, demangle
 
-elf_path, assets = Path(sys.argv[1]), Path(sys.argv[2])
-opts = sys.argv[3:]
+elf_path, assets, board_rs = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
+opts = sys.argv[4:]
 deny_panics = "--deny-panics" in opts
-stack = None
-if "--stack" in opts:
-    stack = int(opts[opts.index("--stack") + 1], 0)
+
+def option(name, parse=lambda v: int(v, 0)):
+    return parse(opts[opts.index(name) + 1]) if name in opts else None
+
+stack, step_max = option("--stack"), option("--step-max")
+check = option("--check-figures", str)
 
 FLASH, RAM = (0x0800_0000, 1024 * 1024), (0x2000_0000, 128 * 1024)
 FLASH_GOAL, RAM_GOAL = 64 * 1024, 48 * 1024
@@ -124,6 +143,42 @@ else:
     print(f"  high-water {kib(stack)}")
     print(f"RAM without TANDEM_OUTPUT, with stack {kib(total)}  goal < 48 KiB: {ok}")
     print(f"RAM with TANDEM_OUTPUT and stack    {kib(total + output)}")
+
+def quoted_figures():
+    """The figures `tandem inspect` quotes, from host/src/board.rs: `pub const NAME: T = V;`
+    with V a number (digits, `_`, `*`) or a pair of them."""
+    quoted = {}
+    for name, value in re.findall(r"pub const (\w+): [^=]+= ([^;]+);", board_rs.read_text()):
+        numbers = [eval(v.replace("_", ""), {"__builtins__": {}})
+                   for v in value.strip("() ").split(",")]
+        quoted[name] = numbers if len(numbers) > 1 else numbers[0]
+    return quoted
+
+if check is not None and (stack is None or step_max is None):
+    # As --deny-over-budget: without the unicorn package there is nothing to compare.
+    print("figures host/src/board.rs quotes: not checked (no emulated run: install unicorn)")
+elif check is not None:
+    q = quoted_figures()
+    full = check == "full"
+    stack_name = "FULL_FUSION_STACK_BYTES" if full else "DIAGONAL_STACK_BYTES"
+    measured = [(f"STEP_INSTRUCTIONS.{int(full)}", q["STEP_INSTRUCTIONS"][full], step_max),
+                (stack_name, q[stack_name], stack)]
+    if not full:
+        # OTHER_RAM_BYTES: the RAM without TANDEM_OUTPUT, less the filter's storage.
+        storage = 4 * (q["E"] * q["N"] + q["E"] * q["M"] + q["M"] * q["N"])
+        measured.append(("OTHER_RAM_BYTES", q["OTHER_RAM_BYTES"],
+                         static_ram - output + stack - storage))
+    print(f"figures host/src/board.rs quotes for the {check} fusion (tandem inspect):")
+    off = []
+    for name, quote, got in measured:
+        good = abs(got - quote) <= 0.02 * quote
+        print(f"  {name:26} {quote:8,d} measured {got:8,d} ({(got - quote) / quote:+.1%}) "
+              f"within 2 %: {'yes' if good else 'NO'}")
+        if not good:
+            off.append(f"{name} = {got:_}")
+    if off:
+        sys.exit(f"error: {board_rs} quotes figures the image no longer has: set "
+                 + ", ".join(off))
 
 print("symbols (address, bytes):")
 for name in ["TANDEM_OUTPUT", "TANDEM_OUTPUT_LEN", "TANDEM_STATUS", "TANDEM_FAULT",

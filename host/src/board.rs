@@ -24,6 +24,10 @@ pub const OTHER_RAM_BYTES: usize = 6_596;
 /// The largest filter step of the shipped image at the `ur5` size, in instructions, as
 /// `board/size.sh --deny-over-budget` measured it: diagonal fusion (the shipped assets) and
 /// `fusion = "full"` (a trained `ur5` model, `board/size.sh --assets`; board/README.md).
+///
+/// This and the other measured figures here (`OTHER_RAM_BYTES`, the two stacks) are checked
+/// against the emulated image in CI: `board/size.sh --check-figures diagonal|full` fails when
+/// one is more than 2 % off.
 pub const STEP_INSTRUCTIONS: (usize, usize) = (257_013, 439_019);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;
