@@ -10,7 +10,11 @@ use tandem_host::{cli, Config};
 
 /// Learn how a robot should respond to a person from demonstrations; run it live.
 #[derive(Parser, Debug)]
-#[command(name = "tandem", version, about)]
+#[command(
+    name = "tandem",
+    version,
+    about = "Learn how a robot should respond to a person from demonstrations; run it live"
+)]
 struct Args {
     #[command(subcommand)]
     command: Command,
@@ -117,7 +121,7 @@ enum Command {
         #[arg(long, requires = "config", conflicts_with = "model")]
         ekf: bool,
         /// With --config: train with this ensemble size E in place of the config's, e.g. the
-        /// DESIGN.md reference sizes (`iiwa` 140, `handwriting` 100; the shipped configs keep
+        /// design's reference sizes (`iiwa` 140, `handwriting` 100; the shipped configs keep
         /// E at the number of training demos, 120 and 80).
         #[arg(long, requires = "config", conflicts_with = "model", value_parser = clap::value_parser!(u16).range(2..))]
         ensemble: Option<u16>,

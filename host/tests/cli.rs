@@ -600,8 +600,7 @@ fn a_dataset_is_not_written_over_another_datasets_demos() {
         1,
         &[
             "D/train",
-            "handwriting-000.csv",
-            "not ur5 demos",
+            "handwriting-000.csv and 79 more files, not ur5 demos",
             "empty folder",
         ],
     );

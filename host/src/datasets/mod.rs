@@ -177,8 +177,8 @@ pub fn check_out(name: &str, dir: &Path) -> Result<()> {
             let what = match foreign.len() - 1 {
                 0 => format!("{first}, not a {name} demo"),
                 n => format!(
-                    "{first} and {} more, not {name} demos",
-                    crate::error::count(n, "file")
+                    "{first} and {n} more {}, not {name} demos",
+                    if n == 1 { "file" } else { "files" }
                 ),
             };
             return Err(Error::Output {
