@@ -273,8 +273,10 @@ impl ModelFile {
             path: path.to_path_buf(),
             source,
         };
-        // Bound the allocation by the file size before trusting the header's sizes.
-        if n.saturating_mul(e) > self.bytes.len() {
+        // Bound the allocations before the body is read to confirm the header's sizes: E·N
+        // values must be in the file (each member holds at least one), and no model observes
+        // more than MAX_DOFS dofs a sample.
+        if n.saturating_mul(e.max(1)) > self.bytes.len() || m > tandem_core::MAX_DOFS {
             return Err(model_err(tandem_core::Error::Body));
         }
         let buffers = (
@@ -334,6 +336,31 @@ mod tests {
         };
         assert!(matches!(err, Error::Metadata { .. }), "{err}");
         assert!(err.to_string().contains("names 2 columns"), "{err}");
+    }
+
+    #[test]
+    fn a_header_whose_sizes_no_layout_has_is_an_error_not_an_allocation() {
+        // A checksum-valid file whose header claims M = 2^31 + 3 (or N or E beyond what the
+        // file holds): the buffers sized from it had been allocated before the body was read
+        // (`memory allocation of 51539607624 bytes failed`, abort).
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let good = crate::train(&data.train, &config)
+            .unwrap()
+            .file_bytes()
+            .unwrap();
+        for (at, value) in [(24, 0x8000_0003u32), (16, 0x0100_0000), (20, 0x0100_0000)] {
+            let mut bytes = good.clone();
+            bytes[at..at + 4].copy_from_slice(&value.to_le_bytes());
+            let end = bytes.len() - 4;
+            let crc = tandem_core::crc32(&bytes[..end]);
+            bytes[end..].copy_from_slice(&crc.to_le_bytes());
+            let Err(err) = ModelFile::from_bytes(bytes, Path::new("m.tdm")) else {
+                panic!("a header size of {value} at offset {at} was accepted");
+            };
+            assert!(matches!(err, Error::Model { .. }), "{err}");
+            assert!(err.to_string().starts_with("m.tdm: "), "{err}");
+        }
     }
 
     #[test]
