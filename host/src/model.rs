@@ -54,6 +54,27 @@ pub struct SpaceNames {
 }
 
 impl Metadata {
+    /// The JSON a model file of `config` carries, checked against the room the format keeps
+    /// for it.
+    ///
+    /// # Errors
+    /// [`Error::Training`] naming the config when its names take more than
+    /// [`model::MAX_METADATA`] bytes.
+    pub fn encoded(config: &Config) -> Result<Vec<u8>> {
+        let meta =
+            serde_json::to_vec(&Self::of(config)).map_err(|e| Error::Training(e.to_string()))?;
+        if meta.len() > model::MAX_METADATA {
+            return Err(Error::Training(format!(
+                "config `{}`: its space and column names (and npy_columns) take {} bytes in a \
+                 model file, which keeps {} for them; use shorter names",
+                config.name,
+                meta.len(),
+                model::MAX_METADATA
+            )));
+        }
+        Ok(meta)
+    }
+
     /// The names of a config.
     pub fn of(config: &Config) -> Self {
         Self {
@@ -142,8 +163,7 @@ impl Model {
     pub fn to_bytes<T: Real>(&self) -> Result<Vec<u8>> {
         let params: Params<T> = self.params.cast();
         let ensemble: Vec<T> = self.ensemble.iter().map(|&v| T::from_f64(v)).collect();
-        let meta = serde_json::to_vec(&Metadata::of(&self.config))
-            .map_err(|e| Error::Training(e.to_string()))?;
+        let meta = Metadata::encoded(&self.config)?;
         let len = model::encoded_len_with_metadata(&params, meta.len())
             .map_err(|e| Error::Training(format!("encode: {e}")))?;
         let mut out = vec![0u8; len];
@@ -361,6 +381,22 @@ mod tests {
             assert!(matches!(err, Error::Model { .. }), "{err}");
             assert!(err.to_string().starts_with("m.tdm: "), "{err}");
         }
+    }
+
+    #[test]
+    fn names_too_long_for_the_model_file_are_named_before_training() {
+        // Names whose JSON passes the format's 4096 bytes (a user's 112 mocap columns did):
+        // training ran to the end, then said `encode: model file body is malformed`.
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let mut config = Config::built_in("handwriting").unwrap();
+        config.spaces[0].columns = vec![format!("{:-<4200}", "x")];
+        let Err(err) = crate::train(&data.train, &config) else {
+            panic!("names beyond the metadata limit trained");
+        };
+        let text = err.to_string();
+        assert!(text.contains("names"), "{text}");
+        assert!(text.contains("keeps 4096 for them"), "{text}");
+        assert!(!text.contains("malformed"), "{text}");
     }
 
     #[test]

@@ -367,6 +367,8 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     layout
         .validate()
         .map_err(|e| Error::Training(format!("layout: {e}")))?;
+    // Before the fits, which can take minutes: names the model file has no room for.
+    crate::model::Metadata::encoded(config)?;
     let (largest, largest_space) = config
         .spaces
         .iter()
