@@ -85,7 +85,7 @@ pub enum Error {
         path: PathBuf,
     },
     /// A demo folder split by holding out every fifth demo has too few to hold one out.
-    #[error("{path}: {found} demos, but holding out every 5th for testing needs at least 5 (or give --test with a folder of test demos)")]
+    #[error("{path}: {}, but holding out every 5th for testing needs at least 5 (or give --test with a folder of test demos)", count(*found, "demo"))]
     TooFewToSplit {
         /// The folder.
         path: PathBuf,
@@ -96,7 +96,7 @@ pub enum Error {
     #[error("no test demos")]
     NoTestDemos,
     /// A demo has too few samples for the basis.
-    #[error("{demo}: {samples} samples, but space `{space}` has {basis} basis functions (a demo needs at least as many samples as the largest basis)")]
+    #[error("{demo}: {}, but space `{space}` has {basis} basis functions (a demo needs at least as many samples as the largest basis)", count(*samples, "sample"))]
     TooShort {
         /// The demo: its file, or the name of a generated demo ([`crate::Demo::origin`]).
         demo: String,
@@ -214,6 +214,27 @@ pub fn report(err: &anyhow::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_sample_is_not_plural() {
+        let short = |samples| Error::TooShort {
+            demo: "d.csv".into(),
+            samples,
+            space: "x".into(),
+            basis: 9,
+        };
+        assert!(
+            short(1).to_string().starts_with("d.csv: 1 sample, but"),
+            "{}",
+            short(1)
+        );
+        assert!(short(3).to_string().starts_with("d.csv: 3 samples, but"));
+        let split = Error::TooFewToSplit {
+            path: "d".into(),
+            found: 1,
+        };
+        assert!(split.to_string().starts_with("d: 1 demo, but"), "{split}");
+    }
 
     #[test]
     fn numbers_in_messages_are_short() {

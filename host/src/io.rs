@@ -158,15 +158,29 @@ fn kept(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Ve
             .collect());
     };
     if let Some(absent) = wanted.iter().find(|w| !columns.contains(w)) {
+        let mut available = columns
+            .iter()
+            .filter(|c| !c.is_empty())
+            .cloned()
+            .collect::<Vec<_>>()
+            .join(", ");
+        // One column whose name holds another separator: the file is not comma-separated.
+        if let [only] = columns {
+            let other = if only.contains(';') {
+                Some("`;`")
+            } else {
+                only.contains('\t').then_some("tabs")
+            };
+            if let Some(other) = other {
+                available = format!(
+                    "`{only}`, one column: is it separated by {other}? tandem reads commas"
+                );
+            }
+        }
         return Err(Error::MissingColumn {
             path: path.to_path_buf(),
             column: absent.clone(),
-            available: columns
-                .iter()
-                .filter(|c| !c.is_empty())
-                .cloned()
-                .collect::<Vec<_>>()
-                .join(", "),
+            available,
         });
     }
     Ok((0..columns.len())
@@ -228,10 +242,18 @@ fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
         }
         let line = start_line(&bytes, record.position().unwrap_or(&before));
         if record.len() != columns.len() {
+            // A quote never closed takes the rest of the file, line breaks and all, into one
+            // field.
+            let unclosed = record.iter().any(|f| f.contains('\n'));
             return Err(csv_err(format!(
-                "row {line}: {} fields, the header has {} columns",
-                record.len(),
-                columns.len()
+                "row {line}: {}, the header has {}{}",
+                crate::error::count(record.len(), "field"),
+                crate::error::count(columns.len(), "column"),
+                if unclosed {
+                    " (an unclosed `\"` in this row runs on to the end of the file?)"
+                } else {
+                    ""
+                }
             )));
         }
         let row = keep
@@ -530,7 +552,7 @@ mod tests {
         let p = file(dir.path(), "b.csv", "x,y\n1,2\n3\n");
         let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
         assert!(
-            e.contains("b.csv") && e.contains("row 3") && e.contains("1 fields"),
+            e.contains("b.csv") && e.contains("row 3: 1 field, the header has 2 columns"),
             "{e}"
         );
         let p = file(dir.path(), "c.csv", "x,y\n1,inf\n");
@@ -539,6 +561,31 @@ mod tests {
         let p = file(dir.path(), "d.csv", "x,y\n1,\n");
         assert!(read_csv(&p, Cells::Required).is_err());
         assert!(read_csv(&p, Cells::MayBeEmpty).unwrap().samples[0][1].is_nan());
+    }
+
+    #[test]
+    fn another_separator_or_an_unclosed_quote_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let xy = names(&["x", "y"]);
+        let read = |name: &str, text: &str| {
+            let p = file(dir.path(), name, text);
+            read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &xy)
+                .unwrap_err()
+                .to_string()
+        };
+        // Semicolons or tabs: one column named `x;y`, which had only said the file has it.
+        let e = read("semi.csv", "x;y\n1;2\n");
+        assert!(e.contains("missing column `x`"), "{e}");
+        assert!(e.contains("separated by `;`"), "{e}");
+        let e = read("tab.csv", "x\ty\n1\t2\n");
+        assert!(e.contains("separated by tabs"), "{e}");
+        // A quote never closed takes the rest of the file as one field.
+        let e = read("quote.csv", "x,y\n1,2\n\"3,4\n5,6\n");
+        assert!(
+            e.contains("row 3: 1 field, the header has 2 columns"),
+            "{e}"
+        );
+        assert!(e.contains("unclosed `\"`"), "{e}");
     }
 
     #[test]
@@ -551,7 +598,7 @@ mod tests {
         let e = err("a.csv", "x,y\n1,2\n\n\n3,abc\n");
         assert!(e.contains("row 5,") && e.contains("abc"), "{e}");
         let e = err("b.csv", "x,y\n\n1,2\n3\n");
-        assert!(e.contains("row 4:") && e.contains("1 fields"), "{e}");
+        assert!(e.contains("row 4: 1 field,"), "{e}");
         let e = err("c.csv", "x,y\r\n1,2\r\n\r\n3,abc\r\n");
         assert!(e.contains("row 4,"), "{e}");
         // A quoted cell spanning two lines: the row is the line its record starts on.
