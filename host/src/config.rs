@@ -64,9 +64,22 @@ pub struct SpaceConfig {
     /// Normalise the basis (φ / Σφ).
     #[serde(default)]
     pub normalized: bool,
-    /// Centres of the first and last basis function; default `[0, 1]`.
+    /// Centres of the first and last basis function, `[first, last]`; default `[0, 1]`. A
+    /// list, not a `[f64; 2]`, whose deserializer takes the first two values of a longer array
+    /// without a word: [`Config::parse`] refuses any other length, naming the space.
     #[serde(default)]
-    pub centres: Option<[f64; 2]>,
+    pub centres: Option<Vec<f64>>,
+}
+
+impl SpaceConfig {
+    /// The centres of the first and last basis function (`[0, 1]` by default). A parsed
+    /// config has two or none.
+    pub fn centres(&self) -> [f64; 2] {
+        match self.centres.as_deref() {
+            Some(&[first, last]) => [first, last],
+            _ => [0.0, 1.0],
+        }
+    }
 }
 
 /// The LMO.
@@ -464,7 +477,13 @@ fn check_basis(s: &SpaceConfig) -> std::result::Result<(), String> {
              the phase range [0, 1])"
         ));
     }
-    let [start, end] = s.centres.unwrap_or([0.0, 1.0]);
+    if let Some(given) = s.centres.as_ref().filter(|c| c.len() != 2) {
+        return Err(format!(
+            "centres has {}; give [first, last] (the centres are spaced evenly between them)",
+            crate::error::count(given.len(), "value")
+        ));
+    }
+    let [start, end] = s.centres();
     let [lo, hi] = CENTRE_RANGE;
     if ![start, end].iter().all(|c| (lo..=hi).contains(c)) {
         return Err(format!(
@@ -688,6 +707,44 @@ mod tests {
         with("width = 0.01", "width = 2e-4").unwrap();
         with("width = 0.01", "width = 100").unwrap();
         with("width = 0.01", "width = 0.1\ncentres = [0.0, 1.01]").unwrap();
+    }
+
+    #[test]
+    fn centres_are_first_and_last_and_any_other_count_is_refused_not_cut_to_two() {
+        // intprim's full linspace in space 2 (`x`) of the intprim config: the deserializer of
+        // a `[f64; 2]` took its first two values (centres 0 .. 0.1443, an accuracy 100 times
+        // worse) without a word.
+        let (_, text) = BUILT_IN[4];
+        let at = text.rfind("centres = [0.0, 1.01]").unwrap();
+        let with_centres = |centres: &str| {
+            let text = format!("{}centres = {centres}{}", &text[..at], &text[at + 21..]);
+            Config::parse(&text, Path::new("test.toml"))
+        };
+        let linspace = "[0.0, 0.1443, 0.2886, 0.4329, 0.5771, 0.7214, 0.8657, 1.0]";
+        let cases = [
+            (linspace, "centres has 8 values"),
+            ("[0.0, 0.5, 1.0]", "centres has 3 values"),
+            ("[0.5]", "centres has 1 value"),
+            ("[]", "centres has 0 values"),
+        ];
+        for (centres, message) in cases {
+            let err = with_centres(centres).unwrap_err().to_string();
+            assert_eq!(
+                err,
+                format!(
+                    "test.toml: space 2 (`x`): {message}; give [first, last] (the centres are \
+                     spaced evenly between them)"
+                ),
+                "{centres}"
+            );
+        }
+        let config = with_centres("[0.0, 1.0]").unwrap();
+        assert_eq!(config.spaces[1].centres(), [0.0, 1.0]);
+        assert_eq!(config.spaces[0].centres(), [0.0, 1.01]);
+        assert_eq!(
+            Config::built_in("ur5").unwrap().spaces[0].centres(),
+            [0.0, 1.0]
+        );
     }
 
     #[test]

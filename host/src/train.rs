@@ -39,7 +39,7 @@ pub(crate) fn columns(demo: &Demo, config: &Config) -> Result<Columns> {
 pub fn layout(config: &Config) -> Layout<f64> {
     let mut spaces = heapless::Vec::new();
     for (s, role) in config.spaces.iter().zip(config.roles()) {
-        let [start, end] = s.centres.unwrap_or([0.0, 1.0]);
+        let [start, end] = s.centres();
         let basis = Basis {
             count: s.basis as u16,
             width: s.width,
