@@ -287,6 +287,14 @@ impl Config {
                 ));
             }
         }
+        if let Some((i, j)) = first_repeat(&self.npy_columns) {
+            return Err(format!(
+                "npy_columns: `{}` is named twice (columns {} and {})",
+                self.npy_columns[j],
+                i + 1,
+                j + 1
+            ));
+        }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
             return Err(format!("rate_hz = {}: must be positive", self.rate_hz));
         }
@@ -315,10 +323,47 @@ impl Config {
                     s.columns.len()
                 ));
             }
+            if let Some((i, j)) = first_repeat(&s.columns) {
+                return Err(format!(
+                    "{at}: column `{}` is named twice (columns {} and {})",
+                    s.columns[j],
+                    i + 1,
+                    j + 1
+                ));
+            }
             if s.basis == 0 || s.basis > MAX_BASIS {
                 return Err(format!("{at}: basis = {}: need 1 ..= {MAX_BASIS}", s.basis));
             }
             check_basis(s).map_err(|m| format!("{at}: {m}"))?;
+        }
+        // A column feeds one dof: named twice, `tandem infer` wrote a header with two columns
+        // of one name, which tandem itself refuses to read.
+        let places: Vec<(usize, usize, &String)> = self
+            .spaces
+            .iter()
+            .enumerate()
+            .flat_map(|(g, s)| s.columns.iter().enumerate().map(move |(d, c)| (g, d, c)))
+            .collect();
+        for (k, &(g, d, name)) in places.iter().enumerate() {
+            if let Some(&(f, e, _)) = places[..k].iter().find(|p| p.2 == name) {
+                let space = |g: usize| format!("space {} (`{}`)", g + 1, self.spaces[g].name);
+                return Err(format!(
+                    "column `{name}` is named twice: {} column {} and {} column {}",
+                    space(f),
+                    e + 1,
+                    space(g),
+                    d + 1
+                ));
+            }
+        }
+        let names: Vec<&String> = self.spaces.iter().map(|s| &s.name).collect();
+        if let Some((i, j)) = first_repeat(&names) {
+            return Err(format!(
+                "spaces {} and {} are both named `{}`",
+                i + 1,
+                j + 1,
+                names[j]
+            ));
         }
         let roles: Vec<Role> = self
             .spaces
@@ -447,6 +492,16 @@ impl Config {
     pub fn fusion(&self) -> Fusion {
         parse_fusion(&self.filter.fusion).unwrap_or_default()
     }
+}
+
+/// The first value of `items` that an earlier one repeats: (the earlier's index, its index).
+fn first_repeat<V: PartialEq>(items: &[V]) -> Option<(usize, usize)> {
+    (0..items.len()).find_map(|j| {
+        items[..j]
+            .iter()
+            .position(|v| *v == items[j])
+            .map(|i| (i, j))
+    })
 }
 
 /// Widest basis variance: beyond it the Gaussians differ by under 0.5 % over the phase range,
@@ -745,6 +800,39 @@ mod tests {
             Config::built_in("ur5").unwrap().spaces[0].centres(),
             [0.0, 1.0]
         );
+    }
+
+    #[test]
+    fn a_column_or_a_space_named_twice_is_refused_naming_both_places() {
+        // Accepted, infer then wrote a header naming `task_ee_x` twice, a file tandem itself
+        // refuses to read.
+        let cases = [
+            (
+                "columns = [\"ee_x\", \"ee_y\", \"ee_z\"]",
+                "columns = [\"ee_x\", \"ee_y\", \"ee_x\"]",
+                "space 2 (`end-effector`): column `ee_x` is named twice (columns 1 and 3)",
+            ),
+            (
+                "columns = [\"ee_x\", \"ee_y\", \"ee_z\"]",
+                "columns = [\"ee_x\", \"obj_y\", \"ee_z\"]",
+                "column `obj_y` is named twice: space 1 (`object`) column 2 and space 2 \
+                 (`end-effector`) column 2",
+            ),
+            (
+                "name = \"joints\"",
+                "name = \"object\"",
+                "spaces 1 and 3 are both named `object`",
+            ),
+            (
+                "ensemble = 45",
+                "ensemble = 45\nnpy_columns = [\"t\", \"obj_x\", \"t\"]",
+                "npy_columns: `t` is named twice (columns 1 and 3)",
+            ),
+        ];
+        for (from, to, message) in cases {
+            let err = with(from, to).unwrap_err().to_string();
+            assert_eq!(err, format!("test.toml: {message}"), "{to}");
+        }
     }
 
     #[test]
