@@ -205,7 +205,7 @@ fn forecast_csv<T: Real>(
         columns.extend(names.columns.iter().map(|c| format!("forecast_{c}")));
         series.push(infer::forecast(filter, g, &phases));
     }
-    let mut s = columns.join(",") + "\n";
+    let mut s = crate::io::csv_header(&columns) + "\n";
     for (i, p) in phases.iter().enumerate() {
         let mut row = vec![p.to_string()];
         for space in &series {

@@ -273,7 +273,8 @@ pub fn remaining_phases(from: f64, count: usize) -> Vec<f64> {
 /// Writes the outputs as CSV: one row per sample. The header comes from `shape`, any output of
 /// the filter (its estimate before the first sample will do), so that it names every column
 /// the rows hold whatever the input; a column without a name in `task_columns` or
-/// `joint_columns` is numbered.
+/// `joint_columns` is numbered, and a name with a comma or a quote is quoted
+/// ([`crate::io::csv_header`]).
 ///
 /// # Errors
 /// Any error of `w`.
@@ -306,7 +307,7 @@ pub fn write_outputs<T: Real, W: Write>(
             header.push(format!("{prefix}_{c}_var"));
         }
     }
-    writeln!(w, "{}", header.join(","))?;
+    writeln!(w, "{}", crate::io::csv_header(&header))?;
     for (k, step) in steps.iter().enumerate() {
         let o = &step.output;
         let mut row = vec![

@@ -1,4 +1,5 @@
-//! Reading demonstrations: CSV files with a header row, or `.npy` arrays; atomic writes.
+//! Reading demonstrations: CSV files with a header row, or `.npy` arrays; writing a CSV header;
+//! atomic writes.
 
 use crate::{
     error::{count, io},
@@ -405,6 +406,25 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>) -> Result<Demo
     })
 }
 
+/// `names` as a CSV header line, without its line break: fields joined by commas, a field
+/// holding a comma, a double quote, CR or LF in double quotes with its quotes doubled (RFC
+/// 4180), so that a column name read from a quoted header (`"hand x, m"`) is written back as
+/// one field.
+pub fn csv_header<S: AsRef<str>>(names: &[S]) -> String {
+    let fields: Vec<std::borrow::Cow<str>> = names
+        .iter()
+        .map(|name| {
+            let name = name.as_ref();
+            if name.contains([',', '"', '\r', '\n']) {
+                format!("\"{}\"", name.replace('"', "\"\"")).into()
+            } else {
+                name.into()
+            }
+        })
+        .collect();
+    fields.join(",")
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file beside it, flushed, then renamed over
 /// it. A failure at any point leaves the previous file intact and no temporary file behind.
 ///
@@ -516,6 +536,28 @@ mod tests {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
         p
+    }
+
+    #[test]
+    fn a_csv_header_quotes_the_names_that_need_it_and_reads_back_as_them() {
+        let names = [
+            "x",
+            "hand x, m",
+            "tool \"y\"",
+            "two\nlines",
+            "cr\r",
+            "",
+            "plain_1",
+        ];
+        let header = csv_header(&names);
+        assert_eq!(
+            header,
+            "x,\"hand x, m\",\"tool \"\"y\"\"\",\"two\nlines\",\"cr\r\",,plain_1"
+        );
+        let text = format!("{header}\n");
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let read: Vec<&str> = reader.headers().unwrap().iter().collect();
+        assert_eq!(read, names);
     }
 
     #[test]

@@ -483,6 +483,81 @@ fn train_and_infer_read_only_the_configs_columns_so_text_in_others_is_no_error()
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
 
+/// The header and the rows of CSV `text`, read as RFC 4180 has it.
+fn read_csv(text: &str) -> (Vec<String>, Vec<csv::StringRecord>) {
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let header = reader.headers().unwrap().iter().map(String::from).collect();
+    let rows = reader.records().map(Result::unwrap).collect();
+    (header, rows)
+}
+
+#[test]
+fn column_names_with_a_comma_or_a_quote_come_back_from_infer_as_named() {
+    // A name in a quoted CSV header may hold a comma or a quote; infer wrote its header
+    // unquoted, with more fields than its rows.
+    let y = "tool \"y\", m";
+    let config = XY_CONFIG
+        .replace(r#"["x"]"#, r#"["hand x, m"]"#)
+        .replace(r#"["y"]"#, r#"["tool \"y\", m"]"#);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), config).unwrap();
+    let write = |path: &Path, rows: &[(f64, f64)]| {
+        let mut text = String::from("\"hand x, m\",\"tool \"\"y\"\", m\"\n");
+        for (a, b) in rows {
+            text += &format!("{a},{b}\n");
+        }
+        std::fs::write(path, text).unwrap();
+    };
+    std::fs::create_dir_all(dir.path().join("demos")).unwrap();
+    for (i, rows) in reaches(5, 30).iter().enumerate() {
+        write(&dir.path().join(format!("demos/d{i}.csv")), rows);
+    }
+    write(&dir.path().join("in.csv"), &reaches(1, 30)[0]);
+    let args = [
+        "train",
+        "--config",
+        "xy.toml",
+        "--demos",
+        "demos",
+        "--out",
+        "model.tdm",
+    ];
+    let out = tandem_in(dir.path(), &args);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let out = infer_xy(
+        dir.path(),
+        "in.csv",
+        &["--out", "pred.csv", "--forecast", "10"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+
+    let (header, rows) = read_csv(&std::fs::read_to_string(dir.path().join("pred.csv")).unwrap());
+    let mut expected: Vec<String> = ["sample", "status", "nis", "phase", "phase_var"]
+        .into_iter()
+        .chain(["phase_velocity"])
+        .map(String::from)
+        .collect();
+    expected.extend([format!("task_{y}"), format!("task_{y}_var")]);
+    assert_eq!(header, expected);
+    assert_eq!(rows.len(), 30);
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    let forecast = std::fs::read_to_string(dir.path().join("pred.forecast.csv")).unwrap();
+    let (header, rows) = read_csv(&forecast);
+    assert_eq!(header, ["phase".to_string(), format!("forecast_{y}")]);
+    assert!(rows.iter().all(|r| r.len() == 2));
+    // And tandem's own reader finds the columns by the names it wrote.
+    let wanted = &expected[6..];
+    let demo = tandem_host::io::read_demo(
+        &dir.path().join("pred.csv"),
+        tandem_host::io::NpyColumns::Config(&[]),
+        tandem_host::io::Cells::MayBeEmpty,
+        wanted,
+    )
+    .unwrap();
+    assert_eq!(demo.columns, wanted);
+    assert_eq!(demo.samples.len(), 30);
+}
+
 /// Writes `rows` as `x,y` with two blank lines after the third sample: sample k ≥ 3 is on
 /// line k + 4.
 fn write_xy_with_blank_lines(path: &Path, rows: &[(f64, f64)]) {

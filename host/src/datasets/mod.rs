@@ -226,7 +226,7 @@ pub fn write_csv(dataset: &Dataset, dir: &Path) -> Result<()> {
 
 fn write_demo(demo: &Demo, path: &Path) -> io::Result<()> {
     let mut out = BufWriter::new(fs::File::create(path)?);
-    writeln!(out, "{}", demo.columns.join(","))?;
+    writeln!(out, "{}", crate::io::csv_header(&demo.columns))?;
     for row in &demo.samples {
         let mut first = true;
         for v in row {
