@@ -295,8 +295,13 @@ impl Config {
                 j + 1
             ));
         }
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
-            return Err(format!("rate_hz = {}: must be positive", self.rate_hz));
+        let [lo, hi] = RATE_RANGE;
+        if !(lo..=hi).contains(&self.rate_hz) {
+            return Err(format!(
+                "rate_hz = {:?}: need {lo} ..= {hi} (Hz; the firmware loop's clock counts \
+                 microseconds)",
+                self.rate_hz
+            ));
         }
         if let Some(e) = self.ensemble {
             if !(2..=u16::MAX as usize).contains(&e) {
@@ -493,6 +498,12 @@ impl Config {
         parse_fusion(&self.filter.fusion).unwrap_or_default()
     }
 }
+
+/// Sample rates in Hz a config may give: the firmware loop runs at a whole number of Hz from 1
+/// (`firmware-sim`'s `Config::rate_hz`, a `u32` whose 0 is taken as 1), on a clock that counts
+/// microseconds, so above 1 MHz its ticks have no time between them. (`rate_hz = 1e300` was
+/// taken, and `tandem inspect` printed its 301 digits.)
+const RATE_RANGE: [f64; 2] = [1.0, 1e6];
 
 /// The first value of `items` that an earlier one repeats: (the earlier's index, its index).
 fn first_repeat<V: PartialEq>(items: &[V]) -> Option<(usize, usize)> {
@@ -832,6 +843,32 @@ mod tests {
         for (from, to, message) in cases {
             let err = with(from, to).unwrap_err().to_string();
             assert_eq!(err, format!("test.toml: {message}"), "{to}");
+        }
+    }
+
+    #[test]
+    fn rate_hz_is_a_rate_the_firmware_loop_can_run() {
+        // 1e300 was taken, and `tandem inspect` printed a 301-digit rate.
+        let need = ": need 1 ..= 1000000 (Hz; the firmware loop's clock counts microseconds)";
+        for rate in [
+            "1e300",
+            "1e7",
+            "1000000.5",
+            "0.5",
+            "0",
+            "-120",
+            "nan",
+            "inf",
+            "-inf",
+        ] {
+            let err = with("rate_hz = 120", &format!("rate_hz = {rate}"))
+                .unwrap_err()
+                .to_string();
+            let shown = format!("{:?}", rate.parse::<f64>().unwrap());
+            assert_eq!(err, format!("test.toml: rate_hz = {shown}{need}"), "{rate}");
+        }
+        for rate in ["1", "29.97", "120", "1e6"] {
+            with("rate_hz = 120", &format!("rate_hz = {rate}")).unwrap();
         }
     }
 
