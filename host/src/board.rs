@@ -141,9 +141,19 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         Some(_) => {}
     }
     match needs.rate_hz {
+        // RATE_HZ is a u32 in board/src/main.rs: a rate of 29.97 Hz (or, in a file written
+        // before rate_hz was bounded, 1e300) cannot be built.
+        Some(rate) if rate != RATE_HZ && rate.fract() == 0.0 && (1.0..=1e6).contains(&rate) => {
+            changes.push(format!(
+                "trained at {rate} Hz: the image's loop steps the filter at {RATE_HZ} Hz; \
+                 rebuild board/ with RATE_HZ = {rate} in board/src/main.rs, or train on \
+                 {RATE_HZ} Hz demos"
+            ));
+        }
         Some(rate) if rate != RATE_HZ => changes.push(format!(
-            "trained at {rate} Hz: the image's loop steps the filter at {RATE_HZ} Hz; rebuild \
-             board/ with RATE_HZ = {rate} in board/src/main.rs, or train on {RATE_HZ} Hz demos"
+            "trained at {} Hz: the image's loop steps the filter at {RATE_HZ} Hz, and its \
+             RATE_HZ (board/src/main.rs) is a whole number of Hz; train on demos at such a rate",
+            crate::error::compact(rate)
         )),
         Some(_) | None => {}
     }

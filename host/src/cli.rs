@@ -251,7 +251,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         "rate         {}",
         meta.map_or("not stored (no metadata)".to_string(), |m| format!(
             "{} Hz",
-            m.rate_hz
+            crate::error::compact(m.rate_hz)
         ))
     );
     if let Some(meta) = meta.filter(|m| !m.npy_columns.is_empty()) {
@@ -367,12 +367,13 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
 }
 
 /// `v` as the shortest text that reads back to it in its own scalar (`0.01` for an f32 `0.01`,
-/// not the f64 `0.009999999776482582` it widens to).
+/// not the f64 `0.009999999776482582` it widens to), in exponent form when large or small
+/// (`1e300`, not its 301 digits: [`crate::error::compact`]).
 fn shortest<T: Real>(v: T) -> String {
     if T::BYTES == 4 {
-        (v.to_f64() as f32).to_string()
+        crate::error::compact(v.to_f64() as f32)
     } else {
-        v.to_f64().to_string()
+        crate::error::compact(v.to_f64())
     }
 }
 

@@ -1,7 +1,7 @@
 //! The TOML config: spaces, LMO, ensemble, noise, seed. Every key is documented in
 //! `host/CONFIG.md`; unknown keys are errors.
 
-use crate::{Error, Result};
+use crate::{error::compact, Error, Result};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use tandem_core::{Fusion, Role, MAX_BASIS, MAX_DOFS, MAX_ORDER, MAX_SPACES};
@@ -298,9 +298,9 @@ impl Config {
         let [lo, hi] = RATE_RANGE;
         if !(lo..=hi).contains(&self.rate_hz) {
             return Err(format!(
-                "rate_hz = {:?}: need {lo} ..= {hi} (Hz; the firmware loop's clock counts \
+                "rate_hz = {}: need {lo} ..= {hi} (Hz; the firmware loop's clock counts \
                  microseconds)",
-                self.rate_hz
+                compact(self.rate_hz)
             ));
         }
         if let Some(e) = self.ensemble {
@@ -317,7 +317,7 @@ impl Config {
             ));
         }
         if !(self.ridge.is_finite() && self.ridge >= 0.0) {
-            return Err(format!("ridge = {}: must be ≥ 0", self.ridge));
+            return Err(format!("ridge = {}: must be ≥ 0", compact(self.ridge)));
         }
         for (i, s) in self.spaces.iter().enumerate() {
             let at = format!("space {} (`{}`)", i + 1, s.name);
@@ -407,7 +407,7 @@ impl Config {
                 );
             }
             if !(lmo.ridge.is_finite() && lmo.ridge >= 0.0) {
-                return Err(format!("lmo.ridge = {}: must be ≥ 0", lmo.ridge));
+                return Err(format!("lmo.ridge = {}: must be ≥ 0", compact(lmo.ridge)));
             }
         }
         let n = &self.noise;
@@ -417,19 +417,19 @@ impl Config {
             ("noise.lmo", n.lmo),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{key} = {v}: must be ≥ 0"));
+                return Err(format!("{key} = {}: must be ≥ 0", compact(v)));
             }
         }
         if !(n.measurement_scale.is_finite() && n.measurement_scale > 0.0) {
             return Err(format!(
                 "noise.measurement_scale = {}: must be positive",
-                n.measurement_scale
+                compact(n.measurement_scale)
             ));
         }
         if !(n.measurement_floor.is_finite() && n.measurement_floor > 0.0) {
             return Err(format!(
                 "noise.measurement_floor = {}: must be positive",
-                n.measurement_floor
+                compact(n.measurement_floor)
             ));
         }
         if let Some(r) = &n.measurement {
@@ -441,7 +441,8 @@ impl Config {
             }
             if let Some(bad) = r.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
                 return Err(format!(
-                    "noise.measurement: {bad} is not a positive variance"
+                    "noise.measurement: {} is not a positive variance",
+                    compact(*bad)
                 ));
             }
         }
@@ -452,19 +453,19 @@ impl Config {
         {
             return Err(format!(
                 "filter.phase_velocity_min = {}: need 0 ..= 1",
-                f.phase_velocity_min
+                compact(f.phase_velocity_min)
             ));
         }
         if !(f.phase_velocity_max.is_finite() && f.phase_velocity_max >= 1.0) {
             return Err(format!(
                 "filter.phase_velocity_max = {}: need ≥ 1",
-                f.phase_velocity_max
+                compact(f.phase_velocity_max)
             ));
         }
         if !(f.gate.is_finite() && f.gate >= 0.0) {
             return Err(format!(
                 "filter.gate = {}: must be ≥ 0 (0 turns gating off)",
-                f.gate
+                compact(f.gate)
             ));
         }
         parse_fusion(&f.fusion)?;
@@ -864,11 +865,57 @@ mod tests {
             let err = with("rate_hz = 120", &format!("rate_hz = {rate}"))
                 .unwrap_err()
                 .to_string();
-            let shown = format!("{:?}", rate.parse::<f64>().unwrap());
+            let shown = compact(rate.parse::<f64>().unwrap());
             assert_eq!(err, format!("test.toml: rate_hz = {shown}{need}"), "{rate}");
         }
         for rate in ["1", "29.97", "120", "1e6"] {
             with("rate_hz = 120", &format!("rate_hz = {rate}")).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_value_out_of_range_is_printed_short_in_its_error() {
+        // `{}` of an f64 never takes an exponent: -1e300 was printed in 301 digits.
+        let cases = [
+            (
+                "seed = 2023",
+                "ridge = -1e300",
+                "ridge = -1e300: must be ≥ 0",
+            ),
+            (
+                "order = 2",
+                "order = 2\nridge = -1e300",
+                "lmo.ridge = -1e300: must be ≥ 0",
+            ),
+            (
+                "[lmo]",
+                "[noise]\nphase = -1e300\n\n[lmo]",
+                "noise.phase = -1e300: must be ≥ 0",
+            ),
+            (
+                "[lmo]",
+                "[noise]\nmeasurement_scale = -1e300\n\n[lmo]",
+                "noise.measurement_scale = -1e300: must be positive",
+            ),
+            (
+                "[lmo]",
+                "[noise]\nmeasurement = [1.0, 1.0, -1e300]\n\n[lmo]",
+                "noise.measurement: -1e300 is not a positive variance",
+            ),
+            (
+                "[lmo]",
+                "[filter]\nphase_velocity_max = -1e300\n\n[lmo]",
+                "filter.phase_velocity_max = -1e300: need ≥ 1",
+            ),
+            (
+                "[lmo]",
+                "[filter]\ngate = -1e300\n\n[lmo]",
+                "filter.gate = -1e300: must be ≥ 0 (0 turns gating off)",
+            ),
+        ];
+        for (from, to, message) in cases {
+            let err = with(from, to).unwrap_err().to_string();
+            assert_eq!(err, format!("test.toml: {message}"), "{to}");
         }
     }
 

@@ -174,6 +174,18 @@ pub(crate) fn count(n: usize, noun: &str) -> String {
     format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
 }
 
+/// `v` as the shortest text that reads back to it, as `{}` prints it (`0.01`, `120`), but in
+/// exponent form where `{}` would run to many digits (`1e300`, `1e-300`, where `{:?}` uses it):
+/// `{}` of an f64 never uses an exponent, and printed a rate of 1e300 in 301 digits.
+pub(crate) fn compact<F: std::fmt::Display + std::fmt::Debug>(v: F) -> String {
+    let debug = format!("{v:?}");
+    if debug.contains('e') {
+        debug
+    } else {
+        v.to_string()
+    }
+}
+
 /// `v` to four significant digits in exponent form, without trailing zeros (`1e8`, `5.632e6`,
 /// `-1.25e-3`), and 0 as `0`.
 pub(crate) fn sci(v: f64) -> String {

@@ -8,13 +8,20 @@ use tandem_host::{board, cli, datasets, train, Config};
 /// `configs/ur5.toml` with each `(from, to)` replaced, trained on 6 generated ur5 demos and
 /// saved in `dir`; `tandem inspect`'s text of the file.
 fn inspect_ur5(dir: &Path, edits: &[(&str, &str)]) -> String {
+    inspect_ur5_with(dir, edits, |_| {})
+}
+
+/// As [`inspect_ur5`], with `change` made to the parsed config (a value a config file may no
+/// longer give, as in a model file written before).
+fn inspect_ur5_with(dir: &Path, edits: &[(&str, &str)], change: fn(&mut Config)) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut text = std::fs::read_to_string(root.join("configs/ur5.toml")).unwrap();
     for (from, to) in edits {
         assert!(text.contains(from), "`{from}` not in ur5.toml");
         text = text.replacen(from, to, 1);
     }
-    let config = Config::parse(&text, Path::new("ur5-edited.toml")).unwrap();
+    let mut config = Config::parse(&text, Path::new("ur5-edited.toml")).unwrap();
+    change(&mut config);
     let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 6).unwrap();
     let path = dir.join("m.tdm");
     train::train(&data.train, &config)
@@ -57,6 +64,44 @@ fn inspect_shows_the_stored_settings_and_that_the_ur5_model_fits_the_shipped_boa
         "{text}"
     );
     assert!(verdict.contains("Storage<f32, 158, 45, 3>"), "{verdict}");
+}
+
+#[test]
+fn inspect_prints_a_huge_gate_or_rate_in_exponent_form_not_in_300_digits() {
+    let dir = tempfile::tempdir().unwrap();
+    // An f64 model holds a gate of 1e300; a model file written before rate_hz was bounded may
+    // hold a rate of 1e300. Each printed all its digits.
+    let text = inspect_ur5_with(
+        dir.path(),
+        &[
+            ("scalar = \"f32\"", "scalar = \"f64\""),
+            ("[lmo]", "[filter]\ngate = 1e300\n\n[lmo]"),
+        ],
+        |c| c.rate_hz = 1e300,
+    );
+    assert_eq!(line(&text, "gate"), "gate         1e300");
+    assert_eq!(line(&text, "rate"), "rate         1e300 Hz");
+    assert!(
+        text.contains(
+            "- trained at 1e300 Hz: the image's loop steps the filter at 120 Hz, and its \
+             RATE_HZ (board/src/main.rs) is a whole number of Hz"
+        ),
+        "{text}"
+    );
+    assert!(text.lines().all(|l| l.len() < 300), "{text}");
+    // Small values, too: a gate of 1e-300 is not 300 zeros.
+    let text = inspect_ur5(
+        dir.path(),
+        &[
+            ("scalar = \"f32\"", "scalar = \"f64\""),
+            ("[lmo]", "[filter]\ngate = 1e-300\n\n[lmo]"),
+        ],
+    );
+    assert_eq!(line(&text, "gate"), "gate         1e-300");
+    // A rate the board's whole-Hz RATE_HZ cannot be set to is not offered as one.
+    let text = inspect_ur5(dir.path(), &[("rate_hz = 120", "rate_hz = 29.97")]);
+    assert!(text.contains("- trained at 29.97 Hz: "), "{text}");
+    assert!(!text.contains("RATE_HZ = 29.97"), "{text}");
 }
 
 #[test]
