@@ -319,6 +319,9 @@ impl Config {
         if !(self.ridge.is_finite() && self.ridge >= 0.0) {
             return Err(format!("ridge = {}: must be ≥ 0", compact(self.ridge)));
         }
+        if self.ridge > MAX_RIDGE {
+            return Err(format!("ridge = {}: {RIDGE_RANGE}", compact(self.ridge)));
+        }
         for (i, s) in self.spaces.iter().enumerate() {
             let at = format!("space {} (`{}`)", i + 1, s.name);
             parse_role(&s.role).map_err(|m| format!("{at}: {m}"))?;
@@ -408,6 +411,9 @@ impl Config {
             }
             if !(lmo.ridge.is_finite() && lmo.ridge >= 0.0) {
                 return Err(format!("lmo.ridge = {}: must be ≥ 0", compact(lmo.ridge)));
+            }
+            if lmo.ridge > MAX_RIDGE {
+                return Err(format!("lmo.ridge = {}: {RIDGE_RANGE}", compact(lmo.ridge)));
             }
         }
         let n = &self.noise;
@@ -505,6 +511,15 @@ impl Config {
 /// microseconds, so above 1 MHz its ticks have no time between them. (`rate_hz = 1e300` was
 /// taken, and `tandem inspect` printed its 301 digits.)
 const RATE_RANGE: [f64; 2] = [1.0, 1e6];
+
+/// Largest relative ridge (`ridge`, `lmo.ridge`): λ times the mean diagonal of the Gram matrix
+/// is added to its diagonal, so at 1 the penalty weighs as much as the demos and the fit is
+/// poor already (the `ur5` demos' fit rms 40 times that at 1e-6); `ridge = 1e300` trained
+/// weights of 0, a fit rms as large as the data, with exit 0.
+const MAX_RIDGE: f64 = 1.0;
+/// What the error for a ridge above [`MAX_RIDGE`] says.
+const RIDGE_RANGE: &str = "need 0 ..= 1 (it is relative to the mean diagonal of the fit's Gram \
+                           matrix: at 1 the penalty already weighs as much as the demos)";
 
 /// The first value of `items` that an earlier one repeats: (the earlier's index, its index).
 fn first_repeat<V: PartialEq>(items: &[V]) -> Option<(usize, usize)> {
@@ -916,6 +931,25 @@ mod tests {
         for (from, to, message) in cases {
             let err = with(from, to).unwrap_err().to_string();
             assert_eq!(err, format!("test.toml: {message}"), "{to}");
+        }
+    }
+
+    #[test]
+    fn a_ridge_that_outweighs_the_demos_is_refused() {
+        // ridge = 1e300 trained weights of 0: a fit rms as large as the data, exit 0.
+        let why = "need 0 ..= 1 (it is relative to the mean diagonal of the fit's Gram matrix: \
+                   at 1 the penalty already weighs as much as the demos)";
+        let err = with("seed = 2023", "ridge = 1e300")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(err, format!("test.toml: ridge = 1e300: {why}"));
+        let err = with("order = 2", "order = 2\nridge = 10")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(err, format!("test.toml: lmo.ridge = 10: {why}"));
+        for ridge in ["0", "1e-6", "1"] {
+            with("seed = 2023", &format!("ridge = {ridge}")).unwrap();
+            with("order = 2", &format!("order = 2\nridge = {ridge}")).unwrap();
         }
     }
 
