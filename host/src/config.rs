@@ -1,7 +1,7 @@
 //! The TOML config: spaces, LMO, ensemble, noise, seed. Every key is documented in
 //! `host/CONFIG.md`; unknown keys are errors.
 
-use crate::{Error, Result};
+use crate::{error::compact, Error, Result};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use tandem_core::{Fusion, Role, MAX_BASIS, MAX_DOFS, MAX_ORDER, MAX_SPACES};
@@ -64,9 +64,22 @@ pub struct SpaceConfig {
     /// Normalise the basis (φ / Σφ).
     #[serde(default)]
     pub normalized: bool,
-    /// Centres of the first and last basis function; default `[0, 1]`.
+    /// Centres of the first and last basis function, `[first, last]`; default `[0, 1]`. A
+    /// list, not a `[f64; 2]`, whose deserializer takes the first two values of a longer array
+    /// without a word: [`Config::parse`] refuses any other length, naming the space.
     #[serde(default)]
-    pub centres: Option<[f64; 2]>,
+    pub centres: Option<Vec<f64>>,
+}
+
+impl SpaceConfig {
+    /// The centres of the first and last basis function (`[0, 1]` by default). A parsed
+    /// config has two or none.
+    pub fn centres(&self) -> [f64; 2] {
+        match self.centres.as_deref() {
+            Some(&[first, last]) => [first, last],
+            _ => [0.0, 1.0],
+        }
+    }
 }
 
 /// The LMO.
@@ -274,8 +287,21 @@ impl Config {
                 ));
             }
         }
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
-            return Err(format!("rate_hz = {}: must be positive", self.rate_hz));
+        if let Some((i, j)) = first_repeat(&self.npy_columns) {
+            return Err(format!(
+                "npy_columns: `{}` is named twice (columns {} and {})",
+                self.npy_columns[j],
+                i + 1,
+                j + 1
+            ));
+        }
+        let [lo, hi] = RATE_RANGE;
+        if !(lo..=hi).contains(&self.rate_hz) {
+            return Err(format!(
+                "rate_hz = {}: need {lo} ..= {hi} (Hz; the firmware loop's clock counts \
+                 microseconds)",
+                compact(self.rate_hz)
+            ));
         }
         if let Some(e) = self.ensemble {
             if !(2..=u16::MAX as usize).contains(&e) {
@@ -291,7 +317,10 @@ impl Config {
             ));
         }
         if !(self.ridge.is_finite() && self.ridge >= 0.0) {
-            return Err(format!("ridge = {}: must be ≥ 0", self.ridge));
+            return Err(format!("ridge = {}: must be ≥ 0", compact(self.ridge)));
+        }
+        if self.ridge > MAX_RIDGE {
+            return Err(format!("ridge = {}: {RIDGE_RANGE}", compact(self.ridge)));
         }
         for (i, s) in self.spaces.iter().enumerate() {
             let at = format!("space {} (`{}`)", i + 1, s.name);
@@ -302,10 +331,47 @@ impl Config {
                     s.columns.len()
                 ));
             }
+            if let Some((i, j)) = first_repeat(&s.columns) {
+                return Err(format!(
+                    "{at}: column `{}` is named twice (columns {} and {})",
+                    s.columns[j],
+                    i + 1,
+                    j + 1
+                ));
+            }
             if s.basis == 0 || s.basis > MAX_BASIS {
                 return Err(format!("{at}: basis = {}: need 1 ..= {MAX_BASIS}", s.basis));
             }
             check_basis(s).map_err(|m| format!("{at}: {m}"))?;
+        }
+        // A column feeds one dof: named twice, `tandem infer` wrote a header with two columns
+        // of one name, which tandem itself refuses to read.
+        let places: Vec<(usize, usize, &String)> = self
+            .spaces
+            .iter()
+            .enumerate()
+            .flat_map(|(g, s)| s.columns.iter().enumerate().map(move |(d, c)| (g, d, c)))
+            .collect();
+        for (k, &(g, d, name)) in places.iter().enumerate() {
+            if let Some(&(f, e, _)) = places[..k].iter().find(|p| p.2 == name) {
+                let space = |g: usize| format!("space {} (`{}`)", g + 1, self.spaces[g].name);
+                return Err(format!(
+                    "column `{name}` is named twice: {} column {} and {} column {}",
+                    space(f),
+                    e + 1,
+                    space(g),
+                    d + 1
+                ));
+            }
+        }
+        let names: Vec<&String> = self.spaces.iter().map(|s| &s.name).collect();
+        if let Some((i, j)) = first_repeat(&names) {
+            return Err(format!(
+                "spaces {} and {} are both named `{}`",
+                i + 1,
+                j + 1,
+                names[j]
+            ));
         }
         let roles: Vec<Role> = self
             .spaces
@@ -344,7 +410,10 @@ impl Config {
                 );
             }
             if !(lmo.ridge.is_finite() && lmo.ridge >= 0.0) {
-                return Err(format!("lmo.ridge = {}: must be ≥ 0", lmo.ridge));
+                return Err(format!("lmo.ridge = {}: must be ≥ 0", compact(lmo.ridge)));
+            }
+            if lmo.ridge > MAX_RIDGE {
+                return Err(format!("lmo.ridge = {}: {RIDGE_RANGE}", compact(lmo.ridge)));
             }
         }
         let n = &self.noise;
@@ -354,19 +423,19 @@ impl Config {
             ("noise.lmo", n.lmo),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{key} = {v}: must be ≥ 0"));
+                return Err(format!("{key} = {}: must be ≥ 0", compact(v)));
             }
         }
         if !(n.measurement_scale.is_finite() && n.measurement_scale > 0.0) {
             return Err(format!(
                 "noise.measurement_scale = {}: must be positive",
-                n.measurement_scale
+                compact(n.measurement_scale)
             ));
         }
         if !(n.measurement_floor.is_finite() && n.measurement_floor > 0.0) {
             return Err(format!(
                 "noise.measurement_floor = {}: must be positive",
-                n.measurement_floor
+                compact(n.measurement_floor)
             ));
         }
         if let Some(r) = &n.measurement {
@@ -378,7 +447,8 @@ impl Config {
             }
             if let Some(bad) = r.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
                 return Err(format!(
-                    "noise.measurement: {bad} is not a positive variance"
+                    "noise.measurement: {} is not a positive variance",
+                    compact(*bad)
                 ));
             }
         }
@@ -389,19 +459,19 @@ impl Config {
         {
             return Err(format!(
                 "filter.phase_velocity_min = {}: need 0 ..= 1",
-                f.phase_velocity_min
+                compact(f.phase_velocity_min)
             ));
         }
         if !(f.phase_velocity_max.is_finite() && f.phase_velocity_max >= 1.0) {
             return Err(format!(
                 "filter.phase_velocity_max = {}: need ≥ 1",
-                f.phase_velocity_max
+                compact(f.phase_velocity_max)
             ));
         }
         if !(f.gate.is_finite() && f.gate >= 0.0) {
             return Err(format!(
                 "filter.gate = {}: must be ≥ 0 (0 turns gating off)",
-                f.gate
+                compact(f.gate)
             ));
         }
         parse_fusion(&f.fusion)?;
@@ -436,6 +506,31 @@ impl Config {
     }
 }
 
+/// Sample rates in Hz a config may give: the firmware loop runs at a whole number of Hz from 1
+/// (`firmware-sim`'s `Config::rate_hz`, a `u32` whose 0 is taken as 1), on a clock that counts
+/// microseconds, so above 1 MHz its ticks have no time between them. (`rate_hz = 1e300` was
+/// taken, and `tandem inspect` printed its 301 digits.)
+const RATE_RANGE: [f64; 2] = [1.0, 1e6];
+
+/// Largest relative ridge (`ridge`, `lmo.ridge`): λ times the mean diagonal of the Gram matrix
+/// is added to its diagonal, so at 1 the penalty weighs as much as the demos and the fit is
+/// poor already (the `ur5` demos' fit rms 40 times that at 1e-6); `ridge = 1e300` trained
+/// weights of 0, a fit rms as large as the data, with exit 0.
+const MAX_RIDGE: f64 = 1.0;
+/// What the error for a ridge above [`MAX_RIDGE`] says.
+const RIDGE_RANGE: &str = "need 0 ..= 1 (it is relative to the mean diagonal of the fit's Gram \
+                           matrix: at 1 the penalty already weighs as much as the demos)";
+
+/// The first value of `items` that an earlier one repeats: (the earlier's index, its index).
+fn first_repeat<V: PartialEq>(items: &[V]) -> Option<(usize, usize)> {
+    (0..items.len()).find_map(|j| {
+        items[..j]
+            .iter()
+            .position(|v| *v == items[j])
+            .map(|i| (i, j))
+    })
+}
+
 /// Widest basis variance: beyond it the Gaussians differ by under 0.5 % over the phase range,
 /// one flat function however many there are.
 const MAX_WIDTH: f64 = 100.0;
@@ -464,7 +559,13 @@ fn check_basis(s: &SpaceConfig) -> std::result::Result<(), String> {
              the phase range [0, 1])"
         ));
     }
-    let [start, end] = s.centres.unwrap_or([0.0, 1.0]);
+    if let Some(given) = s.centres.as_ref().filter(|c| c.len() != 2) {
+        return Err(format!(
+            "centres has {}; give [first, last] (the centres are spaced evenly between them)",
+            crate::error::count(given.len(), "value")
+        ));
+    }
+    let [start, end] = s.centres();
     let [lo, hi] = CENTRE_RANGE;
     if ![start, end].iter().all(|c| (lo..=hi).contains(c)) {
         return Err(format!(
@@ -688,6 +789,168 @@ mod tests {
         with("width = 0.01", "width = 2e-4").unwrap();
         with("width = 0.01", "width = 100").unwrap();
         with("width = 0.01", "width = 0.1\ncentres = [0.0, 1.01]").unwrap();
+    }
+
+    #[test]
+    fn centres_are_first_and_last_and_any_other_count_is_refused_not_cut_to_two() {
+        // intprim's full linspace in space 2 (`x`) of the intprim config: the deserializer of
+        // a `[f64; 2]` took its first two values (centres 0 .. 0.1443, an accuracy 100 times
+        // worse) without a word.
+        let (_, text) = BUILT_IN[4];
+        let at = text.rfind("centres = [0.0, 1.01]").unwrap();
+        let with_centres = |centres: &str| {
+            let text = format!("{}centres = {centres}{}", &text[..at], &text[at + 21..]);
+            Config::parse(&text, Path::new("test.toml"))
+        };
+        let linspace = "[0.0, 0.1443, 0.2886, 0.4329, 0.5771, 0.7214, 0.8657, 1.0]";
+        let cases = [
+            (linspace, "centres has 8 values"),
+            ("[0.0, 0.5, 1.0]", "centres has 3 values"),
+            ("[0.5]", "centres has 1 value"),
+            ("[]", "centres has 0 values"),
+        ];
+        for (centres, message) in cases {
+            let err = with_centres(centres).unwrap_err().to_string();
+            assert_eq!(
+                err,
+                format!(
+                    "test.toml: space 2 (`x`): {message}; give [first, last] (the centres are \
+                     spaced evenly between them)"
+                ),
+                "{centres}"
+            );
+        }
+        let config = with_centres("[0.0, 1.0]").unwrap();
+        assert_eq!(config.spaces[1].centres(), [0.0, 1.0]);
+        assert_eq!(config.spaces[0].centres(), [0.0, 1.01]);
+        assert_eq!(
+            Config::built_in("ur5").unwrap().spaces[0].centres(),
+            [0.0, 1.0]
+        );
+    }
+
+    #[test]
+    fn a_column_or_a_space_named_twice_is_refused_naming_both_places() {
+        // Accepted, infer then wrote a header naming `task_ee_x` twice, a file tandem itself
+        // refuses to read.
+        let cases = [
+            (
+                "columns = [\"ee_x\", \"ee_y\", \"ee_z\"]",
+                "columns = [\"ee_x\", \"ee_y\", \"ee_x\"]",
+                "space 2 (`end-effector`): column `ee_x` is named twice (columns 1 and 3)",
+            ),
+            (
+                "columns = [\"ee_x\", \"ee_y\", \"ee_z\"]",
+                "columns = [\"ee_x\", \"obj_y\", \"ee_z\"]",
+                "column `obj_y` is named twice: space 1 (`object`) column 2 and space 2 \
+                 (`end-effector`) column 2",
+            ),
+            (
+                "name = \"joints\"",
+                "name = \"object\"",
+                "spaces 1 and 3 are both named `object`",
+            ),
+            (
+                "ensemble = 45",
+                "ensemble = 45\nnpy_columns = [\"t\", \"obj_x\", \"t\"]",
+                "npy_columns: `t` is named twice (columns 1 and 3)",
+            ),
+        ];
+        for (from, to, message) in cases {
+            let err = with(from, to).unwrap_err().to_string();
+            assert_eq!(err, format!("test.toml: {message}"), "{to}");
+        }
+    }
+
+    #[test]
+    fn rate_hz_is_a_rate_the_firmware_loop_can_run() {
+        // 1e300 was taken, and `tandem inspect` printed a 301-digit rate.
+        let need = ": need 1 ..= 1000000 (Hz; the firmware loop's clock counts microseconds)";
+        for rate in [
+            "1e300",
+            "1e7",
+            "1000000.5",
+            "0.5",
+            "0",
+            "-120",
+            "nan",
+            "inf",
+            "-inf",
+        ] {
+            let err = with("rate_hz = 120", &format!("rate_hz = {rate}"))
+                .unwrap_err()
+                .to_string();
+            let shown = compact(rate.parse::<f64>().unwrap());
+            assert_eq!(err, format!("test.toml: rate_hz = {shown}{need}"), "{rate}");
+        }
+        for rate in ["1", "29.97", "120", "1e6"] {
+            with("rate_hz = 120", &format!("rate_hz = {rate}")).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_value_out_of_range_is_printed_short_in_its_error() {
+        // `{}` of an f64 never takes an exponent: -1e300 was printed in 301 digits.
+        let cases = [
+            (
+                "seed = 2023",
+                "ridge = -1e300",
+                "ridge = -1e300: must be ≥ 0",
+            ),
+            (
+                "order = 2",
+                "order = 2\nridge = -1e300",
+                "lmo.ridge = -1e300: must be ≥ 0",
+            ),
+            (
+                "[lmo]",
+                "[noise]\nphase = -1e300\n\n[lmo]",
+                "noise.phase = -1e300: must be ≥ 0",
+            ),
+            (
+                "[lmo]",
+                "[noise]\nmeasurement_scale = -1e300\n\n[lmo]",
+                "noise.measurement_scale = -1e300: must be positive",
+            ),
+            (
+                "[lmo]",
+                "[noise]\nmeasurement = [1.0, 1.0, -1e300]\n\n[lmo]",
+                "noise.measurement: -1e300 is not a positive variance",
+            ),
+            (
+                "[lmo]",
+                "[filter]\nphase_velocity_max = -1e300\n\n[lmo]",
+                "filter.phase_velocity_max = -1e300: need ≥ 1",
+            ),
+            (
+                "[lmo]",
+                "[filter]\ngate = -1e300\n\n[lmo]",
+                "filter.gate = -1e300: must be ≥ 0 (0 turns gating off)",
+            ),
+        ];
+        for (from, to, message) in cases {
+            let err = with(from, to).unwrap_err().to_string();
+            assert_eq!(err, format!("test.toml: {message}"), "{to}");
+        }
+    }
+
+    #[test]
+    fn a_ridge_that_outweighs_the_demos_is_refused() {
+        // ridge = 1e300 trained weights of 0: a fit rms as large as the data, exit 0.
+        let why = "need 0 ..= 1 (it is relative to the mean diagonal of the fit's Gram matrix: \
+                   at 1 the penalty already weighs as much as the demos)";
+        let err = with("seed = 2023", "ridge = 1e300")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(err, format!("test.toml: ridge = 1e300: {why}"));
+        let err = with("order = 2", "order = 2\nridge = 10")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(err, format!("test.toml: lmo.ridge = 10: {why}"));
+        for ridge in ["0", "1e-6", "1"] {
+            with("seed = 2023", &format!("ridge = {ridge}")).unwrap();
+            with("order = 2", &format!("order = 2\nridge = {ridge}")).unwrap();
+        }
     }
 
     #[test]
