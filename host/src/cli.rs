@@ -4,7 +4,7 @@ use crate::{
     config::{fusion_key, role_key},
     error::sci,
     infer,
-    io::{read_demo, read_folder, write_atomic, Cells, NpyColumns},
+    io::{check_out_file, read_demo, read_folder, write_atomic, Cells, NpyColumns},
     model::{HostFilter, Metadata, ModelFile},
     Config, Demo, Error, Result,
 };
@@ -443,27 +443,33 @@ pub fn eval(
 
 /// Checks `tandem eval`'s output paths before the evaluation, so that an unusable one is found
 /// in a moment, not after the whole run: `--json` must be a file (or not there yet) in a folder
-/// that exists, `--report` a folder (or not there yet).
+/// that exists and takes files ([`check_out_file`]), `--report` a folder that takes files (or
+/// not there yet: [`crate::report::check_dir`]).
 ///
 /// # Errors
 /// [`Error::Output`] naming the path and what is wrong with it.
 pub fn check_eval_outputs(json: Option<&Path>, report: Option<&Path>) -> Result<()> {
     if let Some(path) = json {
-        if path.is_dir() {
-            return Err(Error::Output {
-                path: path.to_path_buf(),
-                message: "is a folder, not a file for the JSON figures".into(),
-            });
-        }
-        let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-        if let Some(parent) = parent.filter(|p| !p.is_dir()) {
-            return Err(Error::Output {
-                path: path.to_path_buf(),
-                message: format!("folder {} does not exist", parent.display()),
-            });
-        }
+        check_out_file(path, "the JSON figures")?;
     }
     report.map_or(Ok(()), crate::report::check_dir)
+}
+
+/// Checks `tandem train`'s `--out` before training, as [`check_eval_outputs`] does eval's: a
+/// file (or not there yet) in a folder that exists and takes files.
+///
+/// # Errors
+/// [`Error::Output`] naming the path and what is wrong with it.
+pub fn check_train_outputs(out: &Path) -> Result<()> {
+    check_out_file(out, "the model")
+}
+
+/// Checks `tandem bench`'s `--json` before the benchmark, as [`check_eval_outputs`] does.
+///
+/// # Errors
+/// [`Error::Output`] naming the path and what is wrong with it.
+pub fn check_bench_outputs(json: Option<&Path>) -> Result<()> {
+    json.map_or(Ok(()), |path| check_out_file(path, "the JSON figures"))
 }
 
 /// `tandem dataset`: generate a built-in dataset and write it as CSV into `dir`; returns the
@@ -496,7 +502,8 @@ pub const DEMO_SIZES: std::ops::RangeInclusive<u64> = 3..=1000;
 /// firmware loop, print the table, write the report.
 ///
 /// # Errors
-/// [`Error::Usage`] for a `demos` outside [`DEMO_SIZES`]; any step's error.
+/// [`Error::Usage`] for a `demos` outside [`DEMO_SIZES`]; [`Error::Output`] for a `dir` that
+/// cannot take the report ([`crate::report::check_dir`]), before any work; any step's error.
 pub fn demo(dir: &Path, demos: usize) -> Result<String> {
     if !DEMO_SIZES.contains(&(demos as u64)) {
         return Err(Error::Usage(format!(
@@ -505,6 +512,7 @@ pub fn demo(dir: &Path, demos: usize) -> Result<String> {
             DEMO_SIZES.end()
         )));
     }
+    crate::report::check_dir(dir)?;
     let config = Config::built_in("ur5")?;
     let data = crate::datasets::generate_sized("ur5", crate::datasets::DEFAULT_SEED, demos)
         .map_err(|e| Error::Usage(e.to_string()))?;

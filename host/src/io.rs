@@ -430,10 +430,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = target
-        .file_name()
-        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let tmp = temp_path(dir, &target);
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -444,6 +441,102 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io(path))
+}
+
+/// The temporary file [`write_atomic`] writes in `dir` before renaming it over `target`.
+fn temp_path(dir: &Path, target: &Path) -> PathBuf {
+    let name = target
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    dir.join(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Checks, before the work that fills it, that [`write_atomic`] can write `path`, a file for
+/// `what` (`the model`): not a folder, in a folder that exists and takes a new file (the
+/// temporary file it would write there is made and removed). A path written straight through
+/// (`/dev/null`, a FIFO: see [`write_atomic`]) is not opened.
+///
+/// # Errors
+/// [`Error::Output`]: `PATH: is a folder, not a file for WHAT`, `PATH: folder DIR does not
+/// exist`, `PATH: DIR is a file, not a folder`, `PATH: folder DIR is not writable: …`.
+pub fn check_out_file(path: &Path, what: &str) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::Output {
+            path: path.to_path_buf(),
+            message: format!("is a folder, not a file for {what}"),
+        });
+    }
+    let target = match destination(path).map_err(io(path))? {
+        Destination::Through => return Ok(()),
+        Destination::Replace(target) => target,
+    };
+    let dir = target
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match std::fs::metadata(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(Error::Output {
+            path: path.to_path_buf(),
+            message: format!("folder {} does not exist", dir.display()),
+        }),
+        _ => writable(path, dir, &temp_path(dir, &target)),
+    }
+}
+
+/// Checks, before the work that fills it, that `dir` can be made (as `create_dir_all` does)
+/// and take files for `what` (`the report`): a folder, or not there yet under a folder that
+/// takes a new one; a folder is tried by making and removing a file in it.
+///
+/// # Errors
+/// [`Error::Output`]: `DIR: is a file, not a folder for WHAT`, `DIR: A is a file, not a
+/// folder` for an ancestor A, `DIR: folder A is not writable: …`.
+pub fn check_out_folder(dir: &Path, what: &str) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::Output {
+            path: dir.to_path_buf(),
+            message: format!("is a file, not a folder for {what}"),
+        });
+    }
+    // The folder, or the nearest of its ancestors that is there.
+    let there = dir
+        .ancestors()
+        .map(|a| {
+            if a.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                a
+            }
+        })
+        .find(|a| a.exists())
+        .unwrap_or(Path::new("."));
+    let probe = there.join(format!(".tandem-check.{}.tmp", std::process::id()));
+    writable(dir, there, &probe)
+}
+
+/// Whether folder `dir` takes the new file `probe` (made and removed); the error names `path`,
+/// the output given.
+fn writable(path: &Path, dir: &Path, probe: &Path) -> Result<()> {
+    let output = |message: String| Error::Output {
+        path: path.to_path_buf(),
+        message,
+    };
+    match std::fs::metadata(dir) {
+        Ok(m) if !m.is_dir() => {
+            return Err(output(format!("{} is a file, not a folder", dir.display())))
+        }
+        Ok(_) => {}
+        Err(e) => return Err(output(format!("folder {}: {e}", dir.display()))),
+    }
+    match std::fs::File::create(probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(probe);
+            Ok(())
+        }
+        Err(e) => Err(output(format!(
+            "folder {} is not writable: {e}",
+            dir.display()
+        ))),
+    }
 }
 
 /// How [`write_atomic`] reaches a path.

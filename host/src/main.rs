@@ -180,6 +180,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             out: path,
         } => {
             let config = Config::load(&config)?;
+            cli::check_train_outputs(&path)?;
             let summary = cli::train(&config, &demos, &path)?;
             write!(out, "{summary}")?;
         }
@@ -235,6 +236,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             json,
         } => {
             let mut config = config.map(|c| Config::load(&c)).transpose()?;
+            cli::check_bench_outputs(json.as_deref())?;
             if let (Some(config), Some(e)) = (config.as_mut(), ensemble) {
                 config.ensemble = Some(usize::from(e));
             }

@@ -352,18 +352,14 @@ fn space_unit(config: &Config, role: Role) -> String {
     units.join(" and ")
 }
 
-/// Checks before a long run that `dir` can take the report: missing, or a folder.
+/// Checks before a long run that `dir` can take the report: a folder that takes new files, or
+/// not there yet under one ([`crate::io::check_out_folder`]).
 ///
 /// # Errors
-/// [`Error::Output`] when `dir` is a file (or anything else that is not a folder).
+/// [`Error::Output`] when `dir` is a file (or anything else that is not a folder), or it or
+/// the folder it would be made in cannot take files.
 pub fn check_dir(dir: &Path) -> Result<()> {
-    match std::fs::metadata(dir) {
-        Ok(m) if !m.is_dir() => Err(Error::Output {
-            path: dir.to_path_buf(),
-            message: "is a file, not a folder for the report".into(),
-        }),
-        _ => Ok(()),
-    }
+    crate::io::check_out_folder(dir, "the report")
 }
 
 /// Writes `report.md` and its SVG figures into `dir` (created if missing); returns the path of

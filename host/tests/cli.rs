@@ -615,3 +615,89 @@ fn a_dataset_is_not_written_over_another_datasets_demos() {
     let out = tandem_in(d, &["dataset", "handwriting", "--out", "F"]);
     assert_fails(&out, 1, &["F: is a file, not a folder for the dataset"]);
 }
+
+/// A folder in `dir` that takes no new file: `ro`, made read-only; for root, whom permissions
+/// do not stop, `/sys`, in which no one makes files. `None` where neither holds.
+#[cfg(unix)]
+fn read_only_folder(dir: &Path) -> Option<std::path::PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let ro = dir.join("ro");
+    std::fs::create_dir_all(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    let probe = ro.join("probe");
+    if std::fs::write(&probe, "x").is_err() {
+        return Some(ro);
+    }
+    std::fs::remove_file(&probe).unwrap();
+    let sys = Path::new("/sys");
+    (sys.is_dir() && std::fs::write(sys.join(".tandem-probe"), "x").is_err())
+        .then(|| sys.to_path_buf())
+}
+
+#[test]
+#[cfg(unix)]
+fn unusable_output_folders_are_refused_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    train_xy(d, &reaches(5, 30));
+    std::fs::write(d.join("afile"), "x").unwrap();
+    let start = std::time::Instant::now();
+    let train = |out: &str| {
+        tandem_in(
+            d,
+            &[
+                "train", "--config", "xy.toml", "--demos", "demos", "--out", out,
+            ],
+        )
+    };
+    let out = train("nod/m.tdm");
+    assert_fails(&out, 1, &["nod/m.tdm: folder nod does not exist"]);
+    assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    let out = train("afile/m.tdm");
+    assert_fails(&out, 1, &["afile/m.tdm: afile is a file, not a folder"]);
+    assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    let out = tandem_in(
+        d,
+        &[
+            "bench",
+            "--config",
+            "handwriting",
+            "--steps",
+            "50",
+            "--json",
+            "nodir/b.json",
+        ],
+    );
+    assert_fails(&out, 1, &["nodir/b.json: folder nodir does not exist"]);
+    assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    let out = tandem_in(d, &["eval", "--config", "ur5", "--report", "afile/report"]);
+    assert_fails(&out, 1, &["afile/report: afile is a file, not a folder"]);
+    assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+
+    let Some(ro) = read_only_folder(d) else {
+        eprintln!("no read-only folder here: its cases are not run");
+        return;
+    };
+    let ro = ro.display().to_string();
+    let not_writable = format!("folder {ro} is not writable");
+    for (flag, path) in [
+        ("--json", format!("{ro}/e.json")),
+        ("--report", format!("{ro}/report")),
+        ("--report", ro.clone()),
+    ] {
+        let out = tandem_in(d, &["eval", "--config", "ur5", flag, &path]);
+        assert_fails(&out, 1, &[&format!("{path}: {not_writable}")]);
+        assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    }
+    let path = format!("{ro}/m.tdm");
+    assert_fails(&train(&path), 1, &[&format!("{path}: {not_writable}")]);
+    let path = format!("{ro}/report");
+    let out = tandem_in(d, &["demo", "--demos", "3", "--out", &path]);
+    assert_fails(&out, 1, &[&format!("{path}: {not_writable}")]);
+    assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    let path = format!("{ro}/data");
+    let out = tandem_in(d, &["dataset", "handwriting", "--out", &path]);
+    assert_fails(&out, 1, &[&format!("{path}: {not_writable}")]);
+    // A debug-build evaluation or training takes far longer than these checks.
+    assert!(start.elapsed().as_secs() < 20, "{:?}", start.elapsed());
+}

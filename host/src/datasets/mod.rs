@@ -139,31 +139,24 @@ fn is_own_demo(dataset: &str, name: &str) -> bool {
         .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
 }
 
-/// Checks that `dir` can take dataset `name`: it is a folder or not there yet, and its `train`
-/// and `test` folders hold no demo files (`*.csv`, `*.npy` in any case, not hidden: what
-/// `tandem train` reads, by the same test) but this dataset's own, so that another dataset's
-/// demos (or the user's) would not be mixed in. Other files are no concern.
+/// Checks that `dir` can take dataset `name`: it is a folder that takes new files or not there
+/// yet under one ([`crate::io::check_out_folder`]), and its `train` and `test` folders hold no
+/// demo files (`*.csv`, `*.npy` in any case, not hidden: what `tandem train` reads, by the
+/// same test) but this dataset's own, so that another dataset's demos (or the user's) would
+/// not be mixed in. Other files are no concern.
 ///
 /// # Errors
 /// [`Error::Usage`] for an unknown dataset; [`Error::Output`] naming the folder and a file
 /// that is in the way; [`Error::Io`] if a folder cannot be read.
 pub fn check_out(name: &str, dir: &Path) -> Result<()> {
     spec(name).map_err(|e| Error::Usage(e.to_string()))?;
-    let not_folder = |path: &Path| Error::Output {
-        path: path.to_path_buf(),
-        message: "is a file, not a folder for the dataset".into(),
-    };
-    if dir.exists() && !dir.is_dir() {
-        return Err(not_folder(dir));
-    }
+    crate::io::check_out_folder(dir, "the dataset")?;
     for split in ["train", "test"] {
         let folder = dir.join(split);
         if !folder.exists() {
             continue;
         }
-        if !folder.is_dir() {
-            return Err(not_folder(&folder));
-        }
+        crate::io::check_out_folder(&folder, "the dataset")?;
         let mut foreign: Vec<String> = Vec::new();
         for entry in fs::read_dir(&folder).map_err(crate::error::io(&folder))? {
             let entry = entry.map_err(crate::error::io(&folder))?;
