@@ -8,7 +8,11 @@ use crate::{
     model::{HostFilter, Metadata, ModelFile},
     Config, Demo, Error, Result,
 };
-use std::{fmt::Write as _, io::Write, path::Path};
+use std::{
+    fmt::Write as _,
+    io::Write,
+    path::{Path, PathBuf},
+};
 use tandem_core::{Real, Role};
 
 /// `tandem train`: read, train, write atomically; returns the summary text.
@@ -65,10 +69,13 @@ fn progress(len: u64, what: &'static str) -> indicatif::ProgressBar {
 }
 
 /// `tandem infer`; returns the warnings for standard error (an input whose median NIS is
-/// implausible for the model: [`infer::implausible_nis`]).
+/// implausible for the model: [`infer::implausible_nis`]). Every output file (`out`, and with
+/// `forecast_at` its [`forecast_path`]) is checked before the model is read, so that one that
+/// cannot be written leaves the other unwritten too.
 ///
 /// # Errors
-/// Any reading or model error; [`Error::Metadata`] when the model carries no column names.
+/// [`Error::Output`] for an output file that cannot be written ([`check_out_file`]); any
+/// reading or model error; [`Error::Metadata`] when the model carries no column names.
 pub fn infer(
     model: &Path,
     input: &Path,
@@ -76,6 +83,12 @@ pub fn infer(
     forecast_at: Option<usize>,
     stdout: &mut dyn Write,
 ) -> Result<Vec<String>> {
+    if let Some(path) = out {
+        check_out_file(path, "the outputs")?;
+        if forecast_at.is_some() {
+            check_out_file(&forecast_path(path), "the forecast")?;
+        }
+    }
     let file = ModelFile::read(model)?;
     if file.header.scalar == 8 {
         infer_in::<f64>(&file, model, input, out, forecast_at, stdout)
@@ -153,8 +166,7 @@ fn infer_in<T: Real>(
         Some(path) => {
             write_atomic(path, &buf)?;
             if forecast_at.is_some() {
-                let fpath = path.with_extension("forecast.csv");
-                write_atomic(&fpath, forecast_text.as_bytes())?;
+                write_atomic(&forecast_path(path), forecast_text.as_bytes())?;
             }
         }
         None => {
@@ -167,6 +179,12 @@ fn infer_in<T: Real>(
         }
     }
     Ok(warnings)
+}
+
+/// Where `tandem infer --out OUT --forecast K` writes the forecast: OUT with its extension
+/// replaced by `.forecast.csv` (`pred.csv` gives `pred.forecast.csv`).
+pub fn forecast_path(out: &Path) -> PathBuf {
+    out.with_extension("forecast.csv")
 }
 
 /// The observed columns of the input of `tandem infer`: a CSV's by its header (other columns

@@ -701,3 +701,23 @@ fn unusable_output_folders_are_refused_before_the_work() {
     // A debug-build evaluation or training takes far longer than these checks.
     assert!(start.elapsed().as_secs() < 20, "{:?}", start.elapsed());
 }
+
+#[test]
+fn infer_writes_nothing_when_one_of_its_outputs_cannot_be_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    train_xy(d, &reaches(5, 30));
+    write_xy(&d.join("in.csv"), &reaches(1, 30)[0]);
+    std::fs::create_dir_all(d.join("f/p.forecast.csv")).unwrap();
+    let out = infer_xy(d, "in.csv", &["--out", "f/p.csv", "--forecast", "3"]);
+    assert_fails(
+        &out,
+        1,
+        &["f/p.forecast.csv: is a folder, not a file for the forecast"],
+    );
+    assert!(!d.join("f/p.csv").exists(), "f/p.csv was written");
+    let out = infer_xy(d, "in.csv", &["--out", "f"]);
+    assert_fails(&out, 1, &["f: is a folder, not a file for the outputs"]);
+    let out = infer_xy(d, "in.csv", &["--out", "nod/p.csv"]);
+    assert_fails(&out, 1, &["nod/p.csv: folder nod does not exist"]);
+}
