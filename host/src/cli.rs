@@ -4,7 +4,10 @@ use crate::{
     config::{fusion_key, role_key},
     error::sci,
     infer,
-    io::{check_out_file, read_demo, read_folder, write_atomic, Cells, NpyColumns},
+    io::{
+        check_out_file, demo_files, read_demo, read_folder, same_file, write_atomic, Cells,
+        NpyColumns,
+    },
     model::{HostFilter, Metadata, ModelFile},
     Config, Demo, Error, Result,
 };
@@ -71,11 +74,12 @@ fn progress(len: u64, what: &'static str) -> indicatif::ProgressBar {
 /// `tandem infer`; returns the warnings for standard error (an input whose median NIS is
 /// implausible for the model: [`infer::implausible_nis`]). Every output file (`out`, and with
 /// `forecast_at` its [`forecast_path`]) is checked before the model is read, so that one that
-/// cannot be written leaves the other unwritten too.
+/// cannot be written leaves the other unwritten too, and none may be the input or the model.
 ///
 /// # Errors
-/// [`Error::Output`] for an output file that cannot be written ([`check_out_file`]); any
-/// reading or model error; [`Error::Metadata`] when the model carries no column names.
+/// [`Error::Output`] for an output file that is `input` or `model` (`x.csv: --out is the input
+/// demo; give another file`) or cannot be written ([`check_out_file`]); any reading or model
+/// error; [`Error::Metadata`] when the model carries no column names.
 pub fn infer(
     model: &Path,
     input: &Path,
@@ -84,9 +88,17 @@ pub fn infer(
     stdout: &mut dyn Write,
 ) -> Result<Vec<String>> {
     if let Some(path) = out {
+        let inputs = [
+            Input::new(input, "the input demo"),
+            Input::new(model, "the model file"),
+        ];
+        refuse_input(path, "--out", "file", &inputs)?;
         check_out_file(path, "the outputs")?;
         if forecast_at.is_some() {
-            check_out_file(&forecast_path(path), "the forecast")?;
+            let forecast = forecast_path(path);
+            let given = format!("the forecast file of --out {}", path.display());
+            refuse_input(&forecast, &given, "--out", &inputs)?;
+            check_out_file(&forecast, "the forecast")?;
         }
     }
     let file = ModelFile::read(model)?;
@@ -459,35 +471,125 @@ pub fn eval(
     result
 }
 
+/// A file a command reads, and what it is to the command (`the input demo`): an output path
+/// must not be it ([`refuse_input`]).
+struct Input {
+    path: PathBuf,
+    is: String,
+}
+
+impl Input {
+    fn new(path: &Path, is: impl Into<String>) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            is: is.into(),
+        }
+    }
+
+    /// The config file `path` names, if it is one: [`Config::load`] reads a file before it
+    /// looks for a built-in config of that name.
+    fn config(path: &Path) -> Option<Self> {
+        path.is_file().then(|| Self::new(path, "the config file"))
+    }
+
+    /// The demos of folder `dir`, given with `flag`: the files [`read_folder`] reads. None when
+    /// the folder cannot be listed, which reading it reports.
+    fn demos(dir: &Path, flag: &str) -> Vec<Self> {
+        let is = format!("a demo in the {flag} folder {}", dir.display());
+        demo_files(dir)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|path| Self {
+                path,
+                is: is.clone(),
+            })
+            .collect()
+    }
+}
+
+/// Refuses output `path`, given as `given` (`--out`, `the forecast file of --out a.csv`), when
+/// it is one of the command's `inputs`, by identity ([`same_file`]: `./x.csv`, a link), not
+/// spelling; `remedy` says what to give instead (`file`, `--out`). A path not there yet is
+/// none of them.
+///
+/// # Errors
+/// [`Error::Output`]: `x.csv: --out is the input demo; give another file`.
+fn refuse_input(path: &Path, given: &str, remedy: &str, inputs: &[Input]) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    match inputs.iter().find(|input| same_file(path, &input.path)) {
+        Some(input) => Err(Error::Output {
+            path: path.to_path_buf(),
+            message: format!("{given} is {}; give another {remedy}", input.is),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Checks `tandem eval`'s output paths before the evaluation, so that an unusable one is found
 /// in a moment, not after the whole run: `--json` must be a file (or not there yet) in a folder
 /// that exists and takes files ([`check_out_file`]), `--report` a folder that takes files (or
-/// not there yet: [`crate::report::check_dir`]).
+/// not there yet: [`crate::report::check_dir`]), and neither `--json` nor a file the report
+/// writes may be the config file or a demo of `--train` or `--test`.
 ///
 /// # Errors
 /// [`Error::Output`] naming the path and what is wrong with it.
-pub fn check_eval_outputs(json: Option<&Path>, report: Option<&Path>) -> Result<()> {
+pub fn check_eval_outputs(
+    config: &Path,
+    train: Option<&Path>,
+    test: Option<&Path>,
+    json: Option<&Path>,
+    report: Option<&Path>,
+) -> Result<()> {
+    let mut inputs: Vec<Input> = Input::config(config).into_iter().collect();
+    for (dir, flag) in [(train, "--train"), (test, "--test")] {
+        inputs.extend(dir.map_or_else(Vec::new, |dir| Input::demos(dir, flag)));
+    }
     if let Some(path) = json {
+        refuse_input(path, "--json", "file", &inputs)?;
         check_out_file(path, "the JSON figures")?;
     }
-    report.map_or(Ok(()), crate::report::check_dir)
+    if let Some(dir) = report {
+        let given = format!("the report file of --report {}", dir.display());
+        for name in crate::report::FILES {
+            refuse_input(&dir.join(name), &given, "--report", &inputs)?;
+        }
+        crate::report::check_dir(dir)?;
+    }
+    Ok(())
 }
 
 /// Checks `tandem train`'s `--out` before training, as [`check_eval_outputs`] does eval's: a
-/// file (or not there yet) in a folder that exists and takes files.
+/// file (or not there yet) in a folder that exists and takes files, and not the config file
+/// or a demo of the `--demos` folder.
 ///
 /// # Errors
 /// [`Error::Output`] naming the path and what is wrong with it.
-pub fn check_train_outputs(out: &Path) -> Result<()> {
+pub fn check_train_outputs(config: &Path, demos: &Path, out: &Path) -> Result<()> {
+    let mut inputs: Vec<Input> = Input::config(config).into_iter().collect();
+    inputs.extend(Input::demos(demos, "--demos"));
+    refuse_input(out, "--out", "file", &inputs)?;
     check_out_file(out, "the model")
 }
 
-/// Checks `tandem bench`'s `--json` before the benchmark, as [`check_eval_outputs`] does.
+/// Checks `tandem bench`'s `--json` before the benchmark, as [`check_eval_outputs`] does: not
+/// the model or config file either.
 ///
 /// # Errors
 /// [`Error::Output`] naming the path and what is wrong with it.
-pub fn check_bench_outputs(json: Option<&Path>) -> Result<()> {
-    json.map_or(Ok(()), |path| check_out_file(path, "the JSON figures"))
+pub fn check_bench_outputs(
+    model: Option<&Path>,
+    config: Option<&Path>,
+    json: Option<&Path>,
+) -> Result<()> {
+    let Some(path) = json else {
+        return Ok(());
+    };
+    let mut inputs: Vec<Input> = config.and_then(Input::config).into_iter().collect();
+    inputs.extend(model.map(|m| Input::new(m, "the model file")));
+    refuse_input(path, "--json", "file", &inputs)?;
+    check_out_file(path, "the JSON figures")
 }
 
 /// `tandem dataset`: generate a built-in dataset and write it as CSV into `dir`; returns the

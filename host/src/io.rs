@@ -81,12 +81,7 @@ impl NpyColumns<'_> {
 /// [`Error::EmptyFolder`] when there are none; [`Error::SameDemo`] for two files of one name
 /// (`demo_003.csv` and `demo_003.npy`); otherwise as [`read_demo`].
 pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Result<Vec<Demo>> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(io(dir))?
-        .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| is_demo_file(p))
-        .collect();
-    paths.sort();
+    let paths = demo_files(dir)?;
     if paths.is_empty() {
         return Err(Error::EmptyFolder {
             path: dir.to_path_buf(),
@@ -106,6 +101,42 @@ pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Res
         .iter()
         .map(|p| read_demo(p, NpyColumns::Config(npy_columns), Cells::Required, wanted))
         .collect()
+}
+
+/// The files of `dir` that [`read_folder`] reads as demos (`*.csv`, `*.npy` in any case, not
+/// hidden), sorted by name.
+///
+/// # Errors
+/// [`Error::Io`] when the folder cannot be read.
+pub fn demo_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(io(dir))?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| is_demo_file(p))
+        .collect();
+    paths.sort();
+    Ok(paths)
+}
+
+/// Whether `a` and `b` are one existing file, however each is spelled (`./x.csv`, a symbolic
+/// link, a hard link): the same device and inode on unix, the same canonical path elsewhere.
+/// A path that is not there is no file: it is the same as nothing.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        }
+    }
 }
 
 /// Whether [`read_folder`] takes `path` for a demo: a `.csv` or `.npy` file, in any case, whose
@@ -943,6 +974,23 @@ mod tests {
         write_atomic(&fd, b"after\n").unwrap();
         assert_eq!(std::fs::read_to_string(&log).unwrap(), "before\nafter\n");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn same_file_is_the_file_not_its_spelling() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let a = file(d, "a.csv", "x\n1\n");
+        let b = file(d, "b.csv", "x\n1\n");
+        std::os::unix::fs::symlink("a.csv", d.join("link.csv")).unwrap();
+        std::fs::hard_link(&a, d.join("hard.csv")).unwrap();
+        for same in ["a.csv", "./a.csv", "link.csv", "hard.csv"] {
+            assert!(same_file(&a, &d.join(same)), "{same}");
+        }
+        assert!(!same_file(&a, &b));
+        // A path not there is no file, not even the same one.
+        assert!(!same_file(&d.join("none.csv"), &d.join("none.csv")));
     }
 
     #[test]

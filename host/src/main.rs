@@ -179,8 +179,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             demos,
             out: path,
         } => {
+            cli::check_train_outputs(&config, &demos, &path)?;
             let config = Config::load(&config)?;
-            cli::check_train_outputs(&path)?;
             let summary = cli::train(&config, &demos, &path)?;
             write!(out, "{summary}")?;
         }
@@ -207,8 +207,14 @@ fn run(args: Args) -> anyhow::Result<()> {
             forecast,
             seed,
         } => {
+            cli::check_eval_outputs(
+                &config,
+                train.as_deref(),
+                test.as_deref(),
+                json.as_deref(),
+                report.as_deref(),
+            )?;
             let config = Config::load(&config)?;
-            cli::check_eval_outputs(json.as_deref(), report.as_deref())?;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
             write!(out, "{}", tandem_host::eval::table(&eval))?;
             if let Some(path) = json {
@@ -235,8 +241,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             ensemble,
             json,
         } => {
+            cli::check_bench_outputs(model.as_deref(), config.as_deref(), json.as_deref())?;
             let mut config = config.map(|c| Config::load(&c)).transpose()?;
-            cli::check_bench_outputs(json.as_deref())?;
             if let (Some(config), Some(e)) = (config.as_mut(), ensemble) {
                 config.ensemble = Some(usize::from(e));
             }

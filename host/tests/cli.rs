@@ -721,3 +721,152 @@ fn infer_writes_nothing_when_one_of_its_outputs_cannot_be_written() {
     let out = infer_xy(d, "in.csv", &["--out", "nod/p.csv"]);
     assert_fails(&out, 1, &["nod/p.csv: folder nod does not exist"]);
 }
+
+/// Asserts that `out` was refused as `needle` says, printing nothing, and that the files of
+/// `kept` in `dir` still hold what `before` read from them.
+fn assert_refused(out: &Output, needle: &str, dir: &Path, before: &[(&str, Vec<u8>)]) {
+    assert_fails(out, 1, &[needle]);
+    assert!(stdout(out).is_empty(), "{}", stdout(out));
+    for (name, bytes) in before {
+        assert_eq!(
+            &std::fs::read(dir.join(name)).unwrap(),
+            bytes,
+            "{name} was written over ({needle})"
+        );
+    }
+}
+
+#[test]
+#[cfg(unix)]
+fn an_output_that_is_one_of_the_commands_inputs_is_refused_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    train_xy(d, &reaches(5, 30));
+    write_xy(&d.join("in.csv"), &reaches(1, 30)[0]);
+    write_xy(&d.join("a.forecast.csv"), &reaches(1, 30)[0]);
+    std::os::unix::fs::symlink("in.csv", d.join("link.csv")).unwrap();
+    std::fs::hard_link(d.join("in.csv"), d.join("hard.csv")).unwrap();
+    std::fs::copy(d.join("xy.toml"), d.join("report.md")).unwrap();
+    let files = [
+        "in.csv",
+        "a.forecast.csv",
+        "model.tdm",
+        "xy.toml",
+        "demos/d0.csv",
+        "demos/d1.csv",
+        "report.md",
+    ];
+    let before: Vec<(&str, Vec<u8>)> = files
+        .iter()
+        .map(|&f| (f, std::fs::read(d.join(f)).unwrap()))
+        .collect();
+    let refused = |args: &[&str], needle: &str| {
+        assert_refused(&tandem_in(d, args), needle, d, &before);
+    };
+
+    // infer: the input demo (by any spelling or link), the model, and the forecast file.
+    for (input, out) in [
+        ("in.csv", "in.csv"),
+        ("./in.csv", "in.csv"),
+        ("in.csv", "link.csv"),
+        ("in.csv", "hard.csv"),
+    ] {
+        let args = [
+            "infer",
+            "--model",
+            "model.tdm",
+            "--input",
+            input,
+            "--out",
+            out,
+        ];
+        refused(
+            &args,
+            &format!("{out}: --out is the input demo; give another file"),
+        );
+    }
+    refused(
+        &[
+            "infer",
+            "--model",
+            "model.tdm",
+            "--input",
+            "in.csv",
+            "--out",
+            "model.tdm",
+        ],
+        "model.tdm: --out is the model file; give another file",
+    );
+    refused(
+        &[
+            "infer",
+            "--model",
+            "model.tdm",
+            "--input",
+            "a.forecast.csv",
+            "--out",
+            "a.csv",
+            "--forecast",
+            "3",
+        ],
+        "a.forecast.csv: the forecast file of --out a.csv is the input demo; give another --out",
+    );
+    assert!(!d.join("a.csv").exists(), "a.csv was written");
+
+    // train: the config, and a demo in the --demos folder.
+    let train = |out: &str| {
+        [
+            "train", "--config", "xy.toml", "--demos", "demos", "--out", out,
+        ]
+        .map(String::from)
+    };
+    let args = train("xy.toml");
+    refused(
+        &args.each_ref().map(String::as_str),
+        "xy.toml: --out is the config file; give another file",
+    );
+    for out in ["demos/d1.csv", "./demos/../demos/d1.csv"] {
+        let args = train(out);
+        refused(
+            &args.each_ref().map(String::as_str),
+            &format!("{out}: --out is a demo in the --demos folder demos; give another file"),
+        );
+    }
+
+    // eval: the config, a demo of --train or --test, and the report's files.
+    let eval = ["eval", "--config", "xy.toml", "--train", "demos"];
+    refused(
+        &[&eval[..], &["--json", "xy.toml"]].concat(),
+        "xy.toml: --json is the config file; give another file",
+    );
+    refused(
+        &[&eval[..], &["--json", "demos/d0.csv"]].concat(),
+        "demos/d0.csv: --json is a demo in the --train folder demos; give another file",
+    );
+    refused(
+        &[&eval[..], &["--test", "demos", "--json", "./demos/d1.csv"]].concat(),
+        "./demos/d1.csv: --json is a demo in the --train folder demos; give another file",
+    );
+    refused(
+        &[
+            "eval",
+            "--config",
+            "report.md",
+            "--train",
+            "demos",
+            "--report",
+            ".",
+        ],
+        "report.md: the report file of --report . is the config file; give another --report",
+    );
+
+    // bench: the model and the config.
+    refused(
+        &["bench", "--model", "model.tdm", "--json", "model.tdm"],
+        "model.tdm: --json is the model file; give another file",
+    );
+    refused(
+        &["bench", "--config", "xy.toml", "--json", "xy.toml"],
+        "xy.toml: --json is the config file; give another file",
+    );
+}
