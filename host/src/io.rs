@@ -82,12 +82,7 @@ impl NpyColumns<'_> {
 /// [`Error::EmptyFolder`] when there are none; [`Error::SameDemo`] for two files of one name
 /// (`demo_003.csv` and `demo_003.npy`); otherwise as [`read_demo`].
 pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Result<Vec<Demo>> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(io(dir))?
-        .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| is_demo_file(p))
-        .collect();
-    paths.sort();
+    let paths = demo_files(dir)?;
     if paths.is_empty() {
         return Err(Error::EmptyFolder {
             path: dir.to_path_buf(),
@@ -107,6 +102,42 @@ pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Res
         .iter()
         .map(|p| read_demo(p, NpyColumns::Config(npy_columns), Cells::Required, wanted))
         .collect()
+}
+
+/// The files of `dir` that [`read_folder`] reads as demos (`*.csv`, `*.npy` in any case, not
+/// hidden), sorted by name.
+///
+/// # Errors
+/// [`Error::Io`] when the folder cannot be read.
+pub fn demo_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(io(dir))?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| is_demo_file(p))
+        .collect();
+    paths.sort();
+    Ok(paths)
+}
+
+/// Whether `a` and `b` are one existing file, however each is spelled (`./x.csv`, a symbolic
+/// link, a hard link): the same device and inode on unix, the same canonical path elsewhere.
+/// A path that is not there is no file: it is the same as nothing.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        }
+    }
 }
 
 /// Whether [`read_folder`] takes `path` for a demo: a `.csv` or `.npy` file, in any case, whose
@@ -472,10 +503,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = target
-        .file_name()
-        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let tmp = temp_path(dir, &target);
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -486,6 +514,102 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io(path))
+}
+
+/// The temporary file [`write_atomic`] writes in `dir` before renaming it over `target`.
+fn temp_path(dir: &Path, target: &Path) -> PathBuf {
+    let name = target
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    dir.join(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Checks, before the work that fills it, that [`write_atomic`] can write `path`, a file for
+/// `what` (`the model`): not a folder, in a folder that exists and takes a new file (the
+/// temporary file it would write there is made and removed). A path written straight through
+/// (`/dev/null`, a FIFO: see [`write_atomic`]) is not opened.
+///
+/// # Errors
+/// [`Error::Output`]: `PATH: is a folder, not a file for WHAT`, `PATH: folder DIR does not
+/// exist`, `PATH: DIR is a file, not a folder`, `PATH: folder DIR is not writable: …`.
+pub fn check_out_file(path: &Path, what: &str) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::Output {
+            path: path.to_path_buf(),
+            message: format!("is a folder, not a file for {what}"),
+        });
+    }
+    let target = match destination(path).map_err(io(path))? {
+        Destination::Through => return Ok(()),
+        Destination::Replace(target) => target,
+    };
+    let dir = target
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match std::fs::metadata(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(Error::Output {
+            path: path.to_path_buf(),
+            message: format!("folder {} does not exist", dir.display()),
+        }),
+        _ => writable(path, dir, &temp_path(dir, &target)),
+    }
+}
+
+/// Checks, before the work that fills it, that `dir` can be made (as `create_dir_all` does)
+/// and take files for `what` (`the report`): a folder, or not there yet under a folder that
+/// takes a new one; a folder is tried by making and removing a file in it.
+///
+/// # Errors
+/// [`Error::Output`]: `DIR: is a file, not a folder for WHAT`, `DIR: A is a file, not a
+/// folder` for an ancestor A, `DIR: folder A is not writable: …`.
+pub fn check_out_folder(dir: &Path, what: &str) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::Output {
+            path: dir.to_path_buf(),
+            message: format!("is a file, not a folder for {what}"),
+        });
+    }
+    // The folder, or the nearest of its ancestors that is there.
+    let there = dir
+        .ancestors()
+        .map(|a| {
+            if a.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                a
+            }
+        })
+        .find(|a| a.exists())
+        .unwrap_or(Path::new("."));
+    let probe = there.join(format!(".tandem-check.{}.tmp", std::process::id()));
+    writable(dir, there, &probe)
+}
+
+/// Whether folder `dir` takes the new file `probe` (made and removed); the error names `path`,
+/// the output given.
+fn writable(path: &Path, dir: &Path, probe: &Path) -> Result<()> {
+    let output = |message: String| Error::Output {
+        path: path.to_path_buf(),
+        message,
+    };
+    match std::fs::metadata(dir) {
+        Ok(m) if !m.is_dir() => {
+            return Err(output(format!("{} is a file, not a folder", dir.display())))
+        }
+        Ok(_) => {}
+        Err(e) => return Err(output(format!("folder {}: {e}", dir.display()))),
+    }
+    match std::fs::File::create(probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(probe);
+            Ok(())
+        }
+        Err(e) => Err(output(format!(
+            "folder {} is not writable: {e}",
+            dir.display()
+        ))),
+    }
 }
 
 /// How [`write_atomic`] reaches a path.
@@ -939,6 +1063,23 @@ mod tests {
         write_atomic(&fd, b"after\n").unwrap();
         assert_eq!(std::fs::read_to_string(&log).unwrap(), "before\nafter\n");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn same_file_is_the_file_not_its_spelling() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let a = file(d, "a.csv", "x\n1\n");
+        let b = file(d, "b.csv", "x\n1\n");
+        std::os::unix::fs::symlink("a.csv", d.join("link.csv")).unwrap();
+        std::fs::hard_link(&a, d.join("hard.csv")).unwrap();
+        for same in ["a.csv", "./a.csv", "link.csv", "hard.csv"] {
+            assert!(same_file(&a, &d.join(same)), "{same}");
+        }
+        assert!(!same_file(&a, &b));
+        // A path not there is no file, not even the same one.
+        assert!(!same_file(&d.join("none.csv"), &d.join("none.csv")));
     }
 
     #[test]
