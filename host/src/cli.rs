@@ -135,8 +135,8 @@ fn infer_in<T: Real>(
     if let Some(k) = forecast_at {
         if k >= rows.len() {
             return Err(Error::Usage(format!(
-                "--forecast {k}: the input has {} samples",
-                rows.len()
+                "--forecast {k}: the input has {}",
+                crate::error::count(rows.len(), "sample")
             )));
         }
     }
@@ -144,9 +144,13 @@ fn infer_in<T: Real>(
     let mut steps = Vec::with_capacity(rows.len());
     let mut forecast_text = String::new();
     for (k, row) in rows.iter().enumerate() {
-        steps.push(infer::step_sample(&mut filter, row, input, || {
-            demo.sample_at(k)
-        })?);
+        steps.push(infer::step_sample(
+            &mut filter,
+            row,
+            input,
+            &observed,
+            || demo.sample_at(k),
+        )?);
         if forecast_at == Some(k) {
             forecast_text = forecast_csv(
                 &filter,
@@ -156,19 +160,43 @@ fn infer_in<T: Real>(
             );
         }
     }
-    let warnings = infer::implausible_nis(&steps, &rows)
-        .map(|median| {
-            format!(
-                "{}: median NIS {median:.3e} per observed value, over {} times what the model's \
-                 noise allows: are the input's units or columns those of the training demos \
-                 ({})? (mm for m, degrees for radians, another marker)",
-                input.display(),
-                infer::IMPLAUSIBLE_NIS_PER_DOF,
-                observed.join(", ")
-            )
-        })
-        .into_iter()
-        .collect();
+    // A median NIS far off: other units or columns, or a glitch the filter never recovered
+    // from. Only some samples far off: glitches the update took in full.
+    let glitches = infer::implausible_samples(&steps, &rows);
+    let from = |k: usize| demo.sample_at(k);
+    let warnings = match (
+        infer::implausible_nis(&steps, &rows),
+        glitches.split_first(),
+    ) {
+        (Some(median), first) => vec![format!(
+            "{}: median NIS {median:.3e} per observed value, over {} times what the model's \
+             noise allows{}: are the input's units or columns those of the training demos \
+             ({})? (mm for m, degrees for radians, another marker) Or a glitch there that the \
+             update took in full and the filter did not recover from: `[filter] gate` (e.g. \
+             100) rejects such samples",
+            input.display(),
+            infer::IMPLAUSIBLE_NIS_PER_DOF,
+            first.map_or(String::new(), |(&(k, _), _)| format!(
+                ", from {} on",
+                from(k)
+            )),
+            observed.join(", ")
+        )],
+        (None, Some((&(k, nis), rest))) => vec![format!(
+            "{}: {}: NIS {} is over {} per observed value, far beyond what the model's noise \
+             allows, and the update took it in full: a glitch?{} Set `[filter] gate` (e.g. \
+             100) to reject such samples",
+            input.display(),
+            from(k),
+            crate::error::sci(nis),
+            infer::IMPLAUSIBLE_NIS_PER_DOF,
+            match rest.len() {
+                0 => String::new(),
+                n => format!(" ({} after it too)", crate::error::count(n, "sample")),
+            }
+        )],
+        (None, None) => Vec::new(),
+    };
     let task_cols = meta.columns_of(&layout, Role::Task);
     let joint_cols = meta.columns_of(&layout, Role::Joint);
     let mut buf = Vec::new();

@@ -135,7 +135,7 @@ pub fn run_steps<T: Real>(
 ) -> Result<Vec<Step<T>>> {
     rows.iter()
         .enumerate()
-        .map(|(k, row)| step_sample(filter, row, path, || format!("sample {}", k + 1)))
+        .map(|(k, row)| step_sample(filter, row, path, &[], || format!("sample {}", k + 1)))
         .collect()
 }
 
@@ -146,11 +146,13 @@ pub fn run_steps<T: Real>(
 /// # Errors
 /// [`Error::Step`] for a sample the filter rejects as malformed (wrong length, not finite),
 /// naming `path` and the sample's place `at()` (`row L` of a CSV file: [`Demo::sample_at`]);
-/// [`Error::Range`] for a number the model's scalar cannot hold (1e39 in an f32 model).
+/// [`Error::Range`] for a number the model's scalar cannot hold (1e39 in an f32 model), naming
+/// its column from `columns` (the observed columns in order; by its dof when not there).
 pub fn step_sample<T: Real>(
     filter: &mut HostFilter<T>,
     row: &[f64],
     path: &Path,
+    columns: &[String],
     at: impl FnOnce() -> String,
 ) -> Result<Step<T>> {
     match step_row(filter, row) {
@@ -167,13 +169,16 @@ pub fn step_sample<T: Real>(
             } else {
                 ("f64", f64::MAX)
             };
+            let value = sci(row[usize::from(dof)]);
+            let what = match columns.get(usize::from(dof)) {
+                Some(column) => format!("{}, column `{column}`: {value} is", at()),
+                None => format!("{}: observed dof {dof} is {value},", at()),
+            };
             Err(Error::Range {
                 demo: path.display().to_string(),
                 message: format!(
-                    "{}: observed dof {dof} is {}, beyond what an {scalar} model takes (±{}); \
-                     check the units, or for a glitch",
-                    at(),
-                    sci(row[usize::from(dof)]),
+                    "{what} beyond what an {scalar} model takes (±{}); check the units, or for \
+                     a glitch",
                     sci(largest)
                 ),
             })
@@ -213,6 +218,29 @@ pub fn implausible_nis<T: Real>(steps: &[Step<T>], rows: &[Vec<f64>]) -> Option<
     per_dof.sort_by(f64::total_cmp);
     let median = *per_dof.get(per_dof.len() / 2)?;
     (median > IMPLAUSIBLE_NIS_PER_DOF).then_some(median)
+}
+
+/// The samples the filter updated on (accepted or partial) whose NIS per observed value present
+/// is above [`IMPLAUSIBLE_NIS_PER_DOF`], as (index, NIS): a glitch the update took in full,
+/// which no median shows. (An update on a sample far enough off can leave the phase stuck for
+/// the rest of the run: a 1e3 m spike in one row of a handover demo did.)
+pub fn implausible_samples<T: Real>(steps: &[Step<T>], rows: &[Vec<f64>]) -> Vec<(usize, f64)> {
+    steps
+        .iter()
+        .zip(rows)
+        .enumerate()
+        .filter(|(_, (s, _))| {
+            matches!(
+                s.status,
+                SampleStatus::Filter(Status::Accepted | Status::Partial)
+            )
+        })
+        .filter_map(|(k, (s, row))| {
+            let present = row.iter().filter(|v| !v.is_nan()).count().max(1);
+            let nis = s.output.nis.to_f64();
+            (nis / present as f64 > IMPLAUSIBLE_NIS_PER_DOF).then_some((k, nis))
+        })
+        .collect()
 }
 
 /// The ensemble-mean trajectory of space `g` at the given phases: φ(p)ᵀ w̄.
@@ -379,16 +407,54 @@ mod tests {
         let err = err.unwrap_err().to_string();
         assert!(err.starts_with("t: sample 3: "), "{err}");
         let mut filter = model.filter::<f32>().unwrap();
+        let observed = config.observed_columns();
         for row in &rows[..2] {
-            assert!(step_sample(&mut filter, row, Path::new("d.csv"), || unreachable!()).is_ok());
+            let step = step_sample(
+                &mut filter,
+                row,
+                Path::new("d.csv"),
+                &observed,
+                || unreachable!(),
+            );
+            assert!(step.is_ok());
         }
-        let err = step_sample(&mut filter, &rows[2], Path::new("d.csv"), || "row 9".into());
+        // Named by its column, as a value the reader refuses is (it had said `observed dof 1`).
+        let err = step_sample(&mut filter, &rows[2], Path::new("d.csv"), &observed, || {
+            "row 9".into()
+        });
         let err = err.unwrap_err().to_string();
         assert_eq!(
             err,
-            "d.csv: row 9: observed dof 1 is 1e39, beyond what an f32 model takes (±3.403e38); \
-             check the units, or for a glitch"
+            "d.csv: row 9, column `obj_y`: 1e39 is beyond what an f32 model takes \
+             (±3.403e38); check the units, or for a glitch"
         );
+    }
+
+    #[test]
+    fn a_glitch_in_one_sample_is_found_though_the_median_is_plausible() {
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let config = crate::Config::built_in("handwriting").unwrap();
+        let model = crate::train(&data.train, &config).unwrap();
+        let demo = &data.test[0];
+        let observed = config.observed_columns();
+        let mut rows = observed_rows(demo, &observed, Path::new("d.csv")).unwrap();
+        let clean = run_steps(
+            &mut model.filter::<f32>().unwrap(),
+            &rows,
+            Path::new("d.csv"),
+        );
+        assert_eq!(implausible_samples(&clean.unwrap(), &rows), vec![]);
+        rows[20][0] += 1e3;
+        let steps = run_steps(
+            &mut model.filter::<f32>().unwrap(),
+            &rows,
+            Path::new("d.csv"),
+        );
+        let steps = steps.unwrap();
+        assert_eq!(implausible_nis(&steps, &rows), None);
+        let found = implausible_samples(&steps, &rows);
+        assert_eq!(found.first().map(|&(k, _)| k), Some(20), "{found:?}");
+        assert!(found[0].1 > 1e3, "{found:?}");
     }
 
     #[test]

@@ -256,6 +256,24 @@ fn infer_warns_once_when_the_input_is_far_from_the_model_as_in_other_units() {
     }
 }
 
+#[test]
+fn infer_warns_of_a_glitch_in_one_sample_naming_its_row() {
+    // One spike the update takes in full: the median NIS shows nothing, and the run went on
+    // without a word (a 1e3 m spike in a handover demo left the phase stuck near 0).
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 40));
+    let mut glitch = reaches(1, 40).remove(0);
+    glitch[20].0 += 1e3;
+    write_xy(&dir.path().join("g.csv"), &glitch);
+    let out = infer_xy(dir.path(), "g.csv", &[]);
+    assert_eq!(out.status.code(), Some(0));
+    let err = stderr(&out);
+    assert_eq!(err.matches("warning:").count(), 1, "{err}");
+    for needle in ["g.csv", "row 22", "NIS", "glitch", "gate"] {
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+    }
+}
+
 /// Writes a `<f8` C-order `.npy` array of `rows`.
 fn write_npy(path: &Path, rows: &[Vec<f64>]) {
     let cols = rows.first().map_or(0, Vec::len);
@@ -599,7 +617,7 @@ fn errors_about_a_demo_name_its_file_and_the_line_of_the_sample() {
     input[4].0 = 1e39;
     write_xy_with_blank_lines(&dir.path().join("in.csv"), &input);
     let out = infer_xy(dir.path(), "in.csv", &[]);
-    assert_fails(&out, 1, &["in.csv: row 8: "]);
+    assert_fails(&out, 1, &["in.csv: row 8, column `x`: 1e39 is beyond"]);
 }
 
 #[test]
