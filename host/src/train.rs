@@ -355,7 +355,7 @@ fn check_loadable(model: &Model) -> Result<()> {
 /// Trains a model (Algorithm 1, step 1 and the fits of §3 of DESIGN.md).
 ///
 /// # Errors
-/// [`Error::Usage`] for no demos; [`Error::MissingColumn`]; [`Error::TooShort`] for a demo with
+/// [`Error::Usage`] for no demos; [`Error::Training`] for one; [`Error::MissingColumn`]; [`Error::TooShort`] for a demo with
 /// fewer samples than the largest basis; [`Error::Range`] for a demo value, or a weight or LMO
 /// term fitted to a demo, beyond what the model's scalar holds; [`Error::Training`] when a fit
 /// is singular or the model would not load for another reason.
@@ -497,6 +497,14 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
             .collect(),
     };
 
+    // After each demo's own checks, which name a file and row.
+    if let [only] = demos {
+        return Err(Error::Training(format!(
+            "1 demo ({}): the filter's ensemble is made of the demos and members drawn from \
+             their spread, which one demo does not have; train on at least 2",
+            only.origin()
+        )));
+    }
     let (mean, cov) = mean_and_covariance(&states);
     let e = config.ensemble.unwrap_or(demos.len()).max(2);
     let mut ensemble = initial_ensemble(&states, &mean, &cov, e, config.seed)?;
@@ -637,6 +645,24 @@ fn initial_ensemble(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_demo_is_refused_since_the_ensemble_needs_their_spread() {
+        // One demo gave E = 2 members a rounding apart: variances near 0 and collapsed
+        // updates, with exit 0.
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let Err(err) = train(&data.train[..1], &config) else {
+            panic!("one demo trained");
+        };
+        let text = err.to_string();
+        assert!(
+            text.contains("1 demo") && text.contains("at least 2"),
+            "{text}"
+        );
+        assert!(text.contains(&data.train[0].origin()), "{text}");
+        train(&data.train[..2], &config).unwrap();
+    }
 
     #[test]
     fn noise_that_is_not_state_may_be_large() {
