@@ -119,24 +119,18 @@ pub fn demo_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(paths)
 }
 
-/// Whether `a` and `b` are one existing file, however each is spelled (`./x.csv`, a symbolic
-/// link, a hard link): the same device and inode on unix, the same canonical path elsewhere.
-/// A path that is not there is no file: it is the same as nothing.
+/// Whether `a` and `b` are one existing regular file, however each is spelled (`./x.csv`, a
+/// symbolic link, `/dev/stdout` redirected to it): the same canonical path. A hard link is
+/// another name for the file, which [`write_atomic`]'s rename over it leaves as it was; a path
+/// that is not there, or not a regular file (a terminal, a pipe), is the same as nothing.
 pub fn same_file(a: &Path, b: &Path) -> bool {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        match (std::fs::metadata(a), std::fs::metadata(b)) {
-            (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
-            _ => false,
-        }
+    let regular = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.is_file());
+    if !(regular(a) && regular(b)) {
+        return false;
     }
-    #[cfg(not(unix))]
-    {
-        match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-            (Ok(a), Ok(b)) => a == b,
-            _ => false,
-        }
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
     }
 }
 
@@ -499,13 +493,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         }
         Destination::Replace(target) => target,
     };
-    let dir = target
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+    let dir = parent_or_dot(&target);
     let tmp = temp_path(dir, &target);
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
+        // A file of that name left by a run that died, or a link planted there: removed (a
+        // link, not what it leads to), then the name made anew.
+        let mut f = match create_new(&tmp) {
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                std::fs::remove_file(&tmp)?;
+                create_new(&tmp)?
+            }
+            made => made?,
+        };
         f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, &target)
@@ -533,26 +532,51 @@ fn temp_path(dir: &Path, target: &Path) -> PathBuf {
 /// [`Error::Output`]: `PATH: is a folder, not a file for WHAT`, `PATH: folder DIR does not
 /// exist`, `PATH: DIR is a file, not a folder`, `PATH: folder DIR is not writable: …`.
 pub fn check_out_file(path: &Path, what: &str) -> Result<()> {
-    if path.is_dir() {
+    // `nod/` names a folder, which splitting the path would drop: the work would run and the
+    // rename then fail.
+    let names_folder = path
+        .as_os_str()
+        .to_string_lossy()
+        .ends_with(std::path::is_separator);
+    if path.is_dir() || names_folder {
+        let how = if names_folder { "names" } else { "is" };
         return Err(Error::Output {
             path: path.to_path_buf(),
-            message: format!("is a folder, not a file for {what}"),
+            message: format!("{how} a folder, not a file for {what}"),
         });
     }
     let target = match destination(path).map_err(io(path))? {
         Destination::Through => return Ok(()),
         Destination::Replace(target) => target,
     };
-    let dir = target
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    match std::fs::metadata(dir) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(Error::Output {
+    let dir = parent_or_dot(&target);
+    if dir.is_dir() {
+        return writable(path, dir, &temp_path(dir, &target));
+    }
+    // Not a folder: the nearest ancestor that is there says why.
+    match dir.ancestors().map(or_dot).find(|a| a.exists()) {
+        Some(there) if !there.is_dir() => Err(Error::Output {
+            path: path.to_path_buf(),
+            message: format!("{} is a file, not a folder", there.display()),
+        }),
+        _ => Err(Error::Output {
             path: path.to_path_buf(),
             message: format!("folder {} does not exist", dir.display()),
         }),
-        _ => writable(path, dir, &temp_path(dir, &target)),
+    }
+}
+
+/// The folder `path` is in: its parent, or `.` for a bare file name.
+fn parent_or_dot(path: &Path) -> &Path {
+    path.parent().map_or(Path::new("."), or_dot)
+}
+
+/// `.` for the empty path (what `Path::parent` gives for a bare name), else `path`.
+fn or_dot(path: &Path) -> &Path {
+    if path.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        path
     }
 }
 
@@ -573,13 +597,7 @@ pub fn check_out_folder(dir: &Path, what: &str) -> Result<()> {
     // The folder, or the nearest of its ancestors that is there.
     let there = dir
         .ancestors()
-        .map(|a| {
-            if a.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                a
-            }
-        })
+        .map(or_dot)
         .find(|a| a.exists())
         .unwrap_or(Path::new("."));
     let probe = there.join(format!(".tandem-check.{}.tmp", std::process::id()));
@@ -600,16 +618,28 @@ fn writable(path: &Path, dir: &Path, probe: &Path) -> Result<()> {
         Ok(_) => {}
         Err(e) => return Err(output(format!("folder {}: {e}", dir.display()))),
     }
-    match std::fs::File::create(probe) {
-        Ok(_) => {
+    // A new file only: never through a link of that name to a file elsewhere. A name taken
+    // already tells nothing; the write itself will.
+    match create_new(probe) {
+        Ok(f) => {
+            drop(f);
             let _ = std::fs::remove_file(probe);
             Ok(())
         }
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(()),
         Err(e) => Err(output(format!(
             "folder {} is not writable: {e}",
             dir.display()
         ))),
     }
+}
+
+/// Makes `path` as a new file, failing if anything is there (a link included).
+fn create_new(path: &Path) -> std::io::Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
 }
 
 /// How [`write_atomic`] reaches a path.
@@ -634,10 +664,7 @@ fn destination(path: &Path) -> std::io::Result<Destination> {
         if !is_link {
             return Ok(Destination::Replace(at));
         }
-        let dir = at
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
+        let dir = parent_or_dot(&at);
         // /proc/self/fd/1 (where /dev/stdout leads) names an open descriptor, not a place for
         // a new file: replacing the file behind it would undo a shell's `>>`.
         if std::fs::canonicalize(dir).is_ok_and(|d| d.starts_with("/proc")) {
@@ -1074,9 +1101,13 @@ mod tests {
         let b = file(d, "b.csv", "x\n1\n");
         std::os::unix::fs::symlink("a.csv", d.join("link.csv")).unwrap();
         std::fs::hard_link(&a, d.join("hard.csv")).unwrap();
-        for same in ["a.csv", "./a.csv", "link.csv", "hard.csv"] {
+        for same in ["a.csv", "./a.csv", "link.csv"] {
             assert!(same_file(&a, &d.join(same)), "{same}");
         }
+        // A hard link is another name, which write_atomic's rename over it leaves as it was;
+        // what is not a regular file (a terminal on stdin and stdout) is never refused.
+        assert!(!same_file(&a, &d.join("hard.csv")));
+        assert!(!same_file(Path::new("/dev/null"), Path::new("/dev/null")));
         assert!(!same_file(&a, &b));
         // A path not there is no file, not even the same one.
         assert!(!same_file(&d.join("none.csv"), &d.join("none.csv")));

@@ -749,6 +749,18 @@ fn unusable_output_folders_are_refused_before_the_work() {
     let out = train("afile/m.tdm");
     assert_fails(&out, 1, &["afile/m.tdm: afile is a file, not a folder"]);
     assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    // Deeper under a file, or a path that names a folder (its trailing `/`), alike: they had
+    // said `folder afile/sub: Not a directory` and, after the work, `nod2/: Not a directory`.
+    let out = train("afile/sub/m.tdm");
+    assert_fails(&out, 1, &["afile/sub/m.tdm: afile is a file, not a folder"]);
+    let out = train("nod2/");
+    assert_fails(
+        &out,
+        1,
+        &["nod2/: names a folder, not a file for the model"],
+    );
+    assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    assert!(!d.join("nod2").exists());
     let out = tandem_in(
         d,
         &[
@@ -831,6 +843,23 @@ fn assert_refused(out: &Output, needle: &str, dir: &Path, before: &[(&str, Vec<u
 
 #[test]
 #[cfg(unix)]
+fn an_output_hard_linked_to_the_input_is_written_and_the_input_kept() {
+    // The rename over the output's name leaves the input's own name as it was (hard-link
+    // caches, `cp -al` trees), so this is not refused.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    train_xy(d, &reaches(5, 30));
+    write_xy(&d.join("in.csv"), &reaches(1, 30)[0]);
+    std::fs::hard_link(d.join("in.csv"), d.join("hard.csv")).unwrap();
+    let before = std::fs::read(d.join("in.csv")).unwrap();
+    let out = infer_xy(d, "in.csv", &["--out", "hard.csv"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(std::fs::read(d.join("in.csv")).unwrap(), before);
+    assert_ne!(std::fs::read(d.join("hard.csv")).unwrap(), before);
+}
+
+#[test]
+#[cfg(unix)]
 fn an_output_that_is_one_of_the_commands_inputs_is_refused_before_the_work() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -862,7 +891,6 @@ fn an_output_that_is_one_of_the_commands_inputs_is_refused_before_the_work() {
         ("in.csv", "in.csv"),
         ("./in.csv", "in.csv"),
         ("in.csv", "link.csv"),
-        ("in.csv", "hard.csv"),
     ] {
         let args = [
             "infer",
