@@ -53,6 +53,12 @@ while [ $# -gt 0 ]; do
     esac
     shift
 done
+case " ${args[*]-} " in
+    *" --stack "*" --check-figures "* | *" --check-figures "*" --stack "*)
+        echo "error: --check-figures needs the emulated run, which --stack BYTES skips" >&2
+        exit 2
+        ;;
+esac
 export TANDEM_BOARD_ASSETS="$assets"
 if [ "$build" = 1 ]; then
     cargo build --release --manifest-path "$here/Cargo.toml" --target thumbv7em-none-eabihf >&2

@@ -27,7 +27,8 @@ pub const OTHER_RAM_BYTES: usize = 6_596;
 ///
 /// This and the other measured figures here (`OTHER_RAM_BYTES`, the two stacks) are checked
 /// against the emulated image in CI: `board/size.sh --check-figures diagonal|full` fails when
-/// one is more than 2 % off.
+/// one is more than 2 % off. CI checks the full-fusion figures on `make_assets --fusion full`'s
+/// synthetic model, whose largest step (438,715) is within 0.1 % of the trained model's.
 pub const STEP_INSTRUCTIONS: (usize, usize) = (257_013, 439_019);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;

@@ -164,6 +164,14 @@ fn infer_in<T: Real>(
     // from. Only some samples far off: glitches the update took in full.
     let glitches = infer::implausible_samples(&steps, &rows);
     let from = |k: usize| demo.sample_at(k);
+    let gate = match filter.params().gate {
+        Some(g) => format!(
+            "The model's `[filter] gate` of {} let it through: a lower one (e.g. 100) rejects \
+             such samples",
+            crate::error::sci(g.to_f64())
+        ),
+        None => "Set `[filter] gate` (e.g. 100) to reject such samples".to_string(),
+    };
     let warnings = match (
         infer::implausible_nis(&steps, &rows),
         glitches.split_first(),
@@ -172,8 +180,7 @@ fn infer_in<T: Real>(
             "{}: median NIS {median:.3e} per observed value, over {} times what the model's \
              noise allows{}: are the input's units or columns those of the training demos \
              ({})? (mm for m, degrees for radians, another marker) Or a glitch there that the \
-             update took in full and the filter did not recover from: `[filter] gate` (e.g. \
-             100) rejects such samples",
+             update took in full and the filter did not recover from. {gate}",
             input.display(),
             infer::IMPLAUSIBLE_NIS_PER_DOF,
             first.map_or(String::new(), |(&(k, _), _)| format!(
@@ -184,8 +191,7 @@ fn infer_in<T: Real>(
         )],
         (None, Some((&(k, nis), rest))) => vec![format!(
             "{}: {}: NIS {} is over {} per observed value, far beyond what the model's noise \
-             allows, and the update took it in full: a glitch?{} Set `[filter] gate` (e.g. \
-             100) to reject such samples",
+             allows, and the update took it in full: a glitch?{} {gate}",
             input.display(),
             from(k),
             crate::error::sci(nis),

@@ -324,7 +324,26 @@ impl Config {
         }
         for (i, s) in self.spaces.iter().enumerate() {
             let at = format!("space {} (`{}`)", i + 1, s.name);
-            parse_role(&s.role).map_err(|m| format!("{at}: {m}"))?;
+            let role = parse_role(&s.role).map_err(|m| format!("{at}: {m}"))?;
+            // `tandem infer` writes `PREFIX_C` and `PREFIX_C_var` for each column C of the
+            // task and joint spaces: C and `C_var` would give one header name twice.
+            let prefix = match role {
+                Role::Task => Some("task"),
+                Role::Joint => Some("joint"),
+                _ => None,
+            };
+            if let Some(prefix) = prefix {
+                if let Some(c) = s
+                    .columns
+                    .iter()
+                    .find(|c| s.columns.contains(&format!("{c}_var")))
+                {
+                    return Err(format!(
+                        "{at}: columns `{c}` and `{c}_var` would share infer's column \
+                         `{prefix}_{c}_var` (the variance of `{c}`); rename one"
+                    ));
+                }
+            }
             if s.columns.is_empty() || s.columns.len() > MAX_DOFS {
                 return Err(format!(
                     "{at}: columns: {} given, need 1 ..= {MAX_DOFS}",
@@ -854,6 +873,13 @@ mod tests {
                 "ensemble = 45",
                 "ensemble = 45\nnpy_columns = [\"t\", \"obj_x\", \"t\"]",
                 "npy_columns: `t` is named twice (columns 1 and 3)",
+            ),
+            // Twice in infer's header by its derived names: `task_ee_x_var` is ee_x's variance.
+            (
+                "columns = [\"ee_x\", \"ee_y\", \"ee_z\"]",
+                "columns = [\"ee_x\", \"ee_x_var\", \"ee_z\"]",
+                "space 2 (`end-effector`): columns `ee_x` and `ee_x_var` would share infer's \
+                 column `task_ee_x_var` (the variance of `ee_x`); rename one",
             ),
         ];
         for (from, to, message) in cases {

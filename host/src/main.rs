@@ -179,8 +179,10 @@ fn run(args: Args) -> anyhow::Result<()> {
             demos,
             out: path,
         } => {
+            // The config's own errors first, then the outputs', both before the work.
+            let loaded = Config::load(&config)?;
             cli::check_train_outputs(&config, &demos, &path)?;
-            let config = Config::load(&config)?;
+            let config = loaded;
             let summary = cli::train(&config, &demos, &path)?;
             write!(out, "{summary}")?;
         }
@@ -207,6 +209,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             forecast,
             seed,
         } => {
+            let loaded = Config::load(&config)?;
             cli::check_eval_outputs(
                 &config,
                 train.as_deref(),
@@ -214,7 +217,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 json.as_deref(),
                 report.as_deref(),
             )?;
-            let config = Config::load(&config)?;
+            let config = loaded;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
             write!(out, "{}", tandem_host::eval::table(&eval))?;
             if let Some(path) = json {
@@ -241,8 +244,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             ensemble,
             json,
         } => {
+            let loaded = config.as_deref().map(Config::load).transpose()?;
             cli::check_bench_outputs(model.as_deref(), config.as_deref(), json.as_deref())?;
-            let mut config = config.map(|c| Config::load(&c)).transpose()?;
+            let mut config = loaded;
             if let (Some(config), Some(e)) = (config.as_mut(), ensemble) {
                 config.ensemble = Some(usize::from(e));
             }

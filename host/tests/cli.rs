@@ -775,6 +775,12 @@ fn unusable_output_folders_are_refused_before_the_work() {
     );
     assert_fails(&out, 1, &["nodir/b.json: folder nodir does not exist"]);
     assert!(stdout(&out).is_empty(), "{}", stdout(&out));
+    // Both wrong: the config is named first (the output's error had hidden it).
+    let out = tandem_in(
+        d,
+        &["eval", "--config", "nosuch.toml", "--json", "nod/x.json"],
+    );
+    assert_fails(&out, 1, &["nosuch.toml: no such file"]);
     let out = tandem_in(d, &["eval", "--config", "ur5", "--report", "afile/report"]);
     assert_fails(&out, 1, &["afile/report: afile is a file, not a folder"]);
     assert!(stdout(&out).is_empty(), "{}", stdout(&out));
