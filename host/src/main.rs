@@ -1,11 +1,7 @@
 //! The `tandem` command line. Exit codes: 0 success, 2 usage, 1 any other failure.
 
 use clap::{Parser, Subcommand};
-use std::{
-    io::Write,
-    path::{Path, PathBuf},
-    process::ExitCode,
-};
+use std::{io::Write, path::PathBuf, process::ExitCode};
 use tandem_host::{cli, Config};
 
 /// Learn how a robot should respond to a person from demonstrations; run it live.
@@ -158,13 +154,12 @@ fn main() -> ExitCode {
     }
 }
 
-/// Whether `err` is a write to a closed standard-output pipe.
+/// Whether `err` is a write to a pipe whose reader has gone: standard output, or an output
+/// written through to one (`--out /dev/stdout | head`). Only writes meet a broken pipe.
 fn closed_pipe(err: &anyhow::Error) -> bool {
     let broken = |e: &std::io::Error| e.kind() == std::io::ErrorKind::BrokenPipe;
     match err.downcast_ref::<tandem_host::Error>() {
-        Some(tandem_host::Error::Io { path, source }) => {
-            path == Path::new("<stdout>") && broken(source)
-        }
+        Some(tandem_host::Error::Io { source, .. }) => broken(source),
         Some(_) => false,
         None => err.downcast_ref::<std::io::Error>().is_some_and(broken),
     }

@@ -419,17 +419,21 @@ fn a_closed_stdout_pipe_ends_the_command_quietly() {
     train_xy(dir.path(), &reaches(5, 30));
     // Far more output than a pipe holds, so that writing meets the closed pipe.
     write_xy(&dir.path().join("long.csv"), &reaches(1, 20_000)[0]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(["infer", "--model", "model.tdm", "--input", "long.csv"])
-        .current_dir(dir.path())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let out = child.wait_with_output().unwrap();
-    assert_eq!(stderr(&out), "");
-    assert_eq!(out.status.code(), Some(0));
+    // Also through `--out /dev/stdout` (it had said `error: /dev/stdout: Broken pipe`).
+    for more in [&[][..], &["--out", "/dev/stdout"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
+            .args(["infer", "--model", "model.tdm", "--input", "long.csv"])
+            .args(more)
+            .current_dir(dir.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        assert_eq!(stderr(&out), "", "{more:?}");
+        assert_eq!(out.status.code(), Some(0), "{more:?}");
+    }
 }
 
 #[test]
