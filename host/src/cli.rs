@@ -95,6 +95,13 @@ pub fn infer(
         refuse_input(path, "--out", "file", &inputs)?;
         check_out_file(path, "the outputs")?;
         if forecast_at.is_some() {
+            if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+                return Err(Error::Usage(format!(
+                    "--forecast writes its file beside --out, and {} is not a file; give a \
+                     file, or print to standard output without --out",
+                    path.display()
+                )));
+            }
             let forecast = forecast_path(path);
             let given = format!("the forecast file of --out {}", path.display());
             refuse_input(&forecast, &given, "--out", &inputs)?;

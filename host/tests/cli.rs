@@ -835,6 +835,15 @@ fn infer_writes_nothing_when_one_of_its_outputs_cannot_be_written() {
     assert_fails(&out, 1, &["f: is a folder, not a file for the outputs"]);
     let out = infer_xy(d, "in.csv", &["--out", "nod/p.csv"]);
     assert_fails(&out, 1, &["nod/p.csv: folder nod does not exist"]);
+    // The forecast goes beside --out, so --out must be a file: `/dev/null.forecast.csv` had
+    // been made in /dev.
+    let out = infer_xy(d, "in.csv", &["--out", "/dev/null", "--forecast", "3"]);
+    assert_fails(
+        &out,
+        2,
+        &["--forecast writes its file beside --out, and /dev/null is not a file"],
+    );
+    assert!(!Path::new("/dev/null.forecast.csv").exists());
 }
 
 /// Asserts that `out` was refused as `needle` says, printing nothing, and that the files of
