@@ -352,6 +352,22 @@ fn space_unit(config: &Config, role: Role) -> String {
     units.join(" and ")
 }
 
+/// `text` as Markdown shows it: the punctuation that Markdown reads (a tag's `<`, a table's `|`,
+/// a link's `]`, emphasis) escaped with `\`, so that a column named `y<1>|z` reads as named.
+fn markdown_text(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if matches!(
+            c,
+            '\\' | '`' | '*' | '_' | '[' | ']' | '<' | '>' | '|' | '#' | '!'
+        ) {
+            out.push('\\');
+        }
+        out.push(c);
+    }
+    out
+}
+
 /// Checks before a long run that `dir` can take the report: a folder that takes new files, or
 /// not there yet under one ([`crate::io::check_out_folder`]).
 ///
@@ -372,7 +388,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
     check_dir(dir)?;
     std::fs::create_dir_all(dir).map_err(crate::error::io(dir))?;
     let mut md = String::new();
-    let _ = writeln!(md, "# tandem report: {}\n", eval.dataset);
+    let _ = writeln!(md, "# tandem report: {}\n", markdown_text(&eval.dataset));
     let _ = writeln!(
         md,
         "Figures measured on the `{}` test split (see the table's methods).\n",
@@ -394,6 +410,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
             let path = dir.join(name);
             write_atomic(&path, draw(&path)?.as_bytes())?;
             written.push(name);
+            let caption = markdown_text(caption);
             let _ = writeln!(md, "## {caption}\n\n![{caption}]({name})\n");
             Ok(())
         };

@@ -274,6 +274,40 @@ fn infer_warns_of_a_glitch_in_one_sample_naming_its_row() {
     }
 }
 
+#[test]
+fn names_in_the_report_are_text_not_markdown() {
+    // A task column `y<1>|z` went into report.md's headings as it is: `<1>` read as an HTML
+    // tag, and `|` or `]` broke the image link.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let name = "y<1>|z]";
+    let config = XY_CONFIG.replace("columns = [\"y\"]", &format!("columns = [{name:?}]"));
+    std::fs::write(d.join("odd.toml"), config).unwrap();
+    std::fs::create_dir_all(d.join("demos")).unwrap();
+    for (i, rows) in reaches(6, 30).iter().enumerate() {
+        let mut text = format!("x,\"{name}\"\n");
+        for (x, y) in rows {
+            text += &format!("{x},{y}\n");
+        }
+        std::fs::write(d.join(format!("demos/d{i}.csv")), text).unwrap();
+    }
+    let out = tandem_in(
+        d,
+        &[
+            "eval", "--config", "odd.toml", "--train", "demos", "--report", "rep",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let md = std::fs::read_to_string(d.join("rep/report.md")).unwrap();
+    assert!(md.contains("y\\<1\\>\\|z\\]"), "{md}");
+    for line in md
+        .lines()
+        .filter(|l| l.starts_with("## ") || l.starts_with("!["))
+    {
+        assert!(!line.contains("<1>"), "{line}");
+    }
+}
+
 /// Writes a `<f8` C-order `.npy` array of `rows`.
 fn write_npy(path: &Path, rows: &[Vec<f64>]) {
     let cols = rows.first().map_or(0, Vec::len);
