@@ -24,8 +24,14 @@ pub struct Figures {
     pub joint_rmse: Option<f64>,
     /// Mean |δ̂ − k/(T−1)|.
     pub phase_mae: Option<f64>,
-    /// The intprim forecast protocol (data/README.md) on the task space.
+    /// The intprim forecast protocol (data/README.md) on the task space: after feeding sample
+    /// t − 1, for t = 1 … T − 1, the remaining T − t samples forecast on T − t phases from δ̂
+    /// to 1 against x[t..T]; per forecast sqrt(mean over its samples and dofs of the squared
+    /// error) ([`crate::metrics::forecast_rmse`]), then the mean over t and over demos.
     pub forecast_rmse: Option<f64>,
+    /// The same protocol's phase figure: |t/T − δ̂| after feeding sample t − 1, averaged alike.
+    #[serde(default)]
+    pub forecast_phase_mae: Option<f64>,
     /// Median time per step in microseconds.
     pub step_us: Option<f64>,
 }
@@ -117,6 +123,7 @@ struct Averages {
     joint_rmse: Vec<f64>,
     phase_mae: Vec<f64>,
     forecast_rmse: Vec<f64>,
+    forecast_phase_mae: Vec<f64>,
     step_us: Vec<f64>,
     by_fraction: Vec<Vec<f64>>,
 }
@@ -240,6 +247,7 @@ impl Averages {
                 joint_rmse: mean(&self.joint_rmse),
                 phase_mae: mean(&self.phase_mae),
                 forecast_rmse: mean(&self.forecast_rmse),
+                forecast_phase_mae: mean(&self.forecast_phase_mae),
                 step_us: median(&mut self.step_us),
             },
             fraction,
@@ -254,19 +262,26 @@ enum Command {
     Joint,
 }
 
+/// One demo's figures of the intprim forecast protocol ([`Figures::forecast_rmse`]).
+#[derive(Clone, Copy, Debug)]
+struct ForecastFigures {
+    rmse: f64,
+    phase_mae: f64,
+}
+
 /// Runs the EnKF of `model` over one demo; with `forecast`, also the intprim forecast
-/// protocol on the task space (its RMSE over every t).
+/// protocol on the task space: its RMSE and phase MAE over every t ([`Figures::forecast_rmse`]).
 fn run_filter<T: Real>(
     model: &Model,
     s: &Streams,
     command: Command,
     with_forecast: Option<&[Vec<f64>]>,
-) -> Result<(Trace, Vec<f64>, Option<f64>)> {
+) -> Result<(Trace, Vec<f64>, Option<ForecastFigures>)> {
     let mut filter: HostFilter<T> = model.filter()?;
     let task_space = filter.layout().task();
     let mut trace = Trace::default();
     let mut times = Vec::with_capacity(s.observed.len());
-    let mut forecast_err = Vec::new();
+    let (mut forecast_err, mut forecast_phase) = (Vec::new(), Vec::new());
     let t_len = s.observed.len();
     for (k, row) in s.observed.iter().enumerate() {
         let start = Instant::now();
@@ -287,22 +302,25 @@ fn run_filter<T: Real>(
                 .joint
                 .push(joint.mean().iter().map(|v| v.to_f64()).collect());
         }
-        // intprim protocol: after feeding sample k (= t−1), forecast the remaining T−t samples.
+        // intprim protocol: after feeding sample k (= t − 1), the remaining T − t samples on
+        // T − t phases from δ̂ to 1, index by index against x[t..T]; the phase against t/T.
         if let (Some(truth), Some(g)) = (with_forecast, task_space) {
             let remaining = t_len - k - 1;
-            if remaining > 0 {
-                let phases = remaining_phases(out.phase.to_f64(), remaining + 1);
-                let f = forecast(&filter, g, &phases[1..]);
-                let sq: f64 = f
-                    .iter()
-                    .zip(&truth[k + 1..])
-                    .map(|(p, x)| p.iter().zip(x).map(|(a, b)| (a - b).powi(2)).sum::<f64>())
-                    .sum();
-                forecast_err.push((sq / remaining as f64).sqrt());
+            if let Some(rest) = truth
+                .get(k + 1..)
+                .filter(|r| remaining > 0 && !r.is_empty())
+            {
+                let phase = out.phase.to_f64();
+                let f = forecast(&filter, g, &remaining_phases(phase, remaining));
+                forecast_err.push(crate::metrics::forecast_rmse([(&f, rest)]));
+                forecast_phase.push(((k + 1) as f64 / t_len as f64 - phase).abs());
             }
         }
     }
-    Ok((trace, times, mean(&forecast_err)))
+    let figures = mean(&forecast_err)
+        .zip(mean(&forecast_phase))
+        .map(|(rmse, phase_mae)| ForecastFigures { rmse, phase_mae });
+    Ok((trace, times, figures))
 }
 
 /// Checks that every demo has a sample: a test demo without one would give no figure at all.
@@ -388,7 +406,8 @@ pub fn evaluate(
             avg.add_trace(&trace, s);
             avg.step_us.extend(times);
             if let Some(fc) = fc {
-                avg.forecast_rmse.push(fc);
+                avg.forecast_rmse.push(fc.rmse);
+                avg.forecast_phase_mae.push(fc.phase_mae);
             }
             if name == "enkf" {
                 enkf_traces.push(trace.clone());
@@ -715,7 +734,7 @@ pub fn table(eval: &Evaluation) -> String {
     let _ = writeln!(s, "dataset: {}", eval.dataset);
     let _ = writeln!(
         s,
-        "{:<12} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10} {:>9}",
+        "{:<12} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9}",
         "method",
         "task MAE",
         "task RMSE",
@@ -723,12 +742,13 @@ pub fn table(eval: &Evaluation) -> String {
         "joint RMSE",
         "phase MAE",
         "fcst RMSE",
+        "fcst phase",
         "step µs"
     );
     for (name, m) in &eval.methods {
         let _ = writeln!(
             s,
-            "{:<12} {:>9} {:>9} {:>9} {:>10} {:>9} {:>10} {:>9}",
+            "{:<12} {:>9} {:>9} {:>9} {:>10} {:>9} {:>10} {:>10} {:>9}",
             name,
             f(m.task_mae),
             f(m.task_rmse),
@@ -736,6 +756,7 @@ pub fn table(eval: &Evaluation) -> String {
             f(m.joint_rmse),
             f(m.phase_mae),
             f(m.forecast_rmse),
+            f(m.forecast_phase_mae),
             m.step_us.map_or("—".into(), |v| format!("{v:.2}"))
         );
     }

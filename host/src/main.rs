@@ -81,8 +81,9 @@ enum Command {
         /// Also write the Markdown + SVG report into this folder.
         #[arg(long)]
         report: Option<PathBuf>,
-        /// Run the intprim forecast protocol (at every sample, forecast the rest of the task
-        /// space): O(T²) per demo.
+        /// Run the intprim forecast protocol (shared/data/README.md: after each sample, forecast
+        /// the rest of the task space from the phase estimate to 1), for the `fcst RMSE` and
+        /// `fcst phase` columns: O(T²) per demo.
         #[arg(long)]
         forecast: bool,
         /// Seed of a generated dataset.

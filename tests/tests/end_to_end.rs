@@ -263,9 +263,12 @@ fn the_first_sample_meets_every_member_at_phase_zero() {
 }
 
 #[test]
-fn intprim_handwriting_heldout_reaches_intprims_enkf_figures() {
-    // The intprim library's EnKF on this split: forecast RMSE of x 0.0872, phase MAE 0.0072
-    // (shared/data/README.md). Measured here: 0.0120 and 0.0010 (seed 2023).
+fn intprim_handwriting_heldout_against_intprims_enkf_figures() {
+    // The intprim library's EnKF on this split, by the protocol of shared/data/README.md:
+    // forecast RMSE of x 0.0872, phase MAE |t/T − δ̂| 0.0072. tandem by the same protocol:
+    // 0.0736 and 0.0082 (seed 2023; a Python recomputation from `tandem infer --forecast`
+    // gave the same). The forecast grid had been shifted one sample later than the protocol's,
+    // and the phase scored as k/(T−1): 0.0120 and 0.0010, which were not like for like.
     let root = shared_data().join("intprim-handwriting/heldout");
     let config = Config::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -281,9 +284,17 @@ fn intprim_handwriting_heldout_reaches_intprims_enkf_figures() {
     )
     .unwrap();
     let enkf = &eval.methods["enkf"];
-    let (rmse, phase) = (enkf.forecast_rmse.unwrap(), enkf.phase_mae.unwrap());
+    let (rmse, phase) = (
+        enkf.forecast_rmse.unwrap(),
+        enkf.forecast_phase_mae.unwrap(),
+    );
+    assert!((0.0730..0.0742).contains(&rmse), "forecast RMSE {rmse}");
     assert!(rmse <= 0.0872, "forecast RMSE {rmse}");
-    assert!(phase <= 0.0072, "phase MAE {phase}");
+    // Behind intprim's 0.0072 on this figure.
+    assert!(
+        (0.0078..0.0086).contains(&phase),
+        "forecast phase MAE {phase}"
+    );
 }
 
 #[test]
