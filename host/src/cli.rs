@@ -2,7 +2,7 @@
 
 use crate::{
     config::{fusion_key, role_key},
-    error::sci,
+    error::{count, sci},
     infer,
     io::{
         check_out_file, demo_files, read_demo, read_folder, same_file, write_atomic, Cells,
@@ -143,7 +143,7 @@ fn infer_in<T: Real>(
         if k >= rows.len() {
             return Err(Error::Usage(format!(
                 "--forecast {k}: the input has {}",
-                crate::error::count(rows.len(), "sample")
+                count(rows.len(), "sample")
             )));
         }
     }
@@ -175,7 +175,7 @@ fn infer_in<T: Real>(
         Some(g) => format!(
             "The model's `[filter] gate` of {} let it through: a lower one (e.g. 100) rejects \
              such samples",
-            crate::error::sci(g.to_f64())
+            sci(g.to_f64())
         ),
         None => "Set `[filter] gate` (e.g. 100) to reject such samples".to_string(),
     };
@@ -201,11 +201,11 @@ fn infer_in<T: Real>(
              allows, and the update took it in full: a glitch?{} {gate}",
             input.display(),
             from(k),
-            crate::error::sci(nis),
+            sci(nis),
             infer::IMPLAUSIBLE_NIS_PER_DOF,
             match rest.len() {
                 0 => String::new(),
-                n => format!(" ({} after it too)", crate::error::count(n, "sample")),
+                n => format!(" ({} after it too)", count(n, "sample")),
             }
         )],
         (None, None) => Vec::new(),
@@ -341,7 +341,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
                 role_key(space.role).to_string(),
                 format!(
                     "{} × {} basis (width {}, centres {}..{}{})",
-                    crate::error::count(usize::from(space.dofs), "dof"),
+                    count(usize::from(space.dofs), "dof"),
                     space.basis.count,
                     shortest(space.basis.width),
                     shortest(space.basis.start),
@@ -557,9 +557,6 @@ impl Input {
 /// # Errors
 /// [`Error::Output`]: `x.csv: --out is the input demo; give another file`.
 fn refuse_input(path: &Path, given: &str, remedy: &str, inputs: &[Input]) -> Result<()> {
-    if !path.exists() {
-        return Ok(());
-    }
     match inputs.iter().find(|input| same_file(path, &input.path)) {
         Some(input) => Err(Error::Output {
             path: path.to_path_buf(),

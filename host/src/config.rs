@@ -371,17 +371,17 @@ impl Config {
             .enumerate()
             .flat_map(|(g, s)| s.columns.iter().enumerate().map(move |(d, c)| (g, d, c)))
             .collect();
-        for (k, &(g, d, name)) in places.iter().enumerate() {
-            if let Some(&(f, e, _)) = places[..k].iter().find(|p| p.2 == name) {
-                let space = |g: usize| format!("space {} (`{}`)", g + 1, self.spaces[g].name);
-                return Err(format!(
-                    "column `{name}` is named twice: {} column {} and {} column {}",
-                    space(f),
-                    e + 1,
-                    space(g),
-                    d + 1
-                ));
-            }
+        let names: Vec<&String> = places.iter().map(|p| p.2).collect();
+        if let Some((i, j)) = first_repeat(&names) {
+            let ((f, e, _), (g, d, name)) = (places[i], places[j]);
+            let space = |g: usize| format!("space {} (`{}`)", g + 1, self.spaces[g].name);
+            return Err(format!(
+                "column `{name}` is named twice: {} column {} and {} column {}",
+                space(f),
+                e + 1,
+                space(g),
+                d + 1
+            ));
         }
         let names: Vec<&String> = self.spaces.iter().map(|s| &s.name).collect();
         if let Some((i, j)) = first_repeat(&names) {

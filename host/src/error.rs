@@ -171,7 +171,12 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// `n` and `noun`, the noun plural unless `n` is 1: `1 column`, `3 columns`.
 pub(crate) fn count(n: usize, noun: &str) -> String {
-    format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
+    format!("{n} {}", plural(n, noun))
+}
+
+/// `noun` as [`count`] writes it after `n`: plural unless `n` is 1 (`79 more files`).
+pub(crate) fn plural(n: usize, noun: &str) -> String {
+    format!("{noun}{}", if n == 1 { "" } else { "s" })
 }
 
 /// `v` as the shortest text that reads back to it, as `{}` prints it (`0.01`, `120`), but in

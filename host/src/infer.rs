@@ -210,10 +210,7 @@ pub fn implausible_nis<T: Real>(steps: &[Step<T>], rows: &[Vec<f64>]) -> Option<
         .iter()
         .zip(rows)
         .filter(|(s, _)| s.status.tested())
-        .map(|(s, row)| {
-            let present = row.iter().filter(|v| !v.is_nan()).count().max(1);
-            s.output.nis.to_f64() / present as f64
-        })
+        .map(|(s, row)| nis_per_value(s, row))
         .collect();
     per_dof.sort_by(f64::total_cmp);
     let median = *per_dof.get(per_dof.len() / 2)?;
@@ -235,12 +232,15 @@ pub fn implausible_samples<T: Real>(steps: &[Step<T>], rows: &[Vec<f64>]) -> Vec
                 SampleStatus::Filter(Status::Accepted | Status::Partial)
             )
         })
-        .filter_map(|(k, (s, row))| {
-            let present = row.iter().filter(|v| !v.is_nan()).count().max(1);
-            let nis = s.output.nis.to_f64();
-            (nis / present as f64 > IMPLAUSIBLE_NIS_PER_DOF).then_some((k, nis))
-        })
+        .filter(|(_, (s, row))| nis_per_value(s, row) > IMPLAUSIBLE_NIS_PER_DOF)
+        .map(|(k, (s, _))| (k, s.output.nis.to_f64()))
         .collect()
+}
+
+/// A step's NIS over the observed values its sample has (not NaN, at least one counted).
+fn nis_per_value<T: Real>(step: &Step<T>, row: &[f64]) -> f64 {
+    let present = row.iter().filter(|v| !v.is_nan()).count().max(1);
+    step.output.nis.to_f64() / present as f64
 }
 
 /// The ensemble-mean trajectory of space `g` at the given phases: φ(p)ᵀ w̄.

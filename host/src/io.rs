@@ -273,8 +273,8 @@ fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
             let unclosed = record.iter().any(|f| f.contains('\n'));
             return Err(csv_err(format!(
                 "row {line}: {}, the header has {}{}",
-                crate::error::count(record.len(), "field"),
-                crate::error::count(columns.len(), "column"),
+                count(record.len(), "field"),
+                count(columns.len(), "column"),
                 if unclosed {
                     " (an unclosed `\"` in this row runs on to the end of the file?)"
                 } else {
@@ -554,8 +554,8 @@ pub fn check_out_file(path: &Path, what: &str) -> Result<()> {
         return writable(path, dir, &temp_path(dir, &target));
     }
     // Not a folder: the nearest ancestor that is there says why.
-    match dir.ancestors().map(or_dot).find(|a| a.exists()) {
-        Some(there) if !there.is_dir() => Err(Error::Output {
+    match nearest_there(dir) {
+        there if !there.is_dir() => Err(Error::Output {
             path: path.to_path_buf(),
             message: format!("{} is a file, not a folder", there.display()),
         }),
@@ -569,6 +569,14 @@ pub fn check_out_file(path: &Path, what: &str) -> Result<()> {
 /// The folder `path` is in: its parent, or `.` for a bare file name.
 fn parent_or_dot(path: &Path) -> &Path {
     path.parent().map_or(Path::new("."), or_dot)
+}
+
+/// `dir`, or the nearest of its ancestors that is there (`.` when none is).
+fn nearest_there(dir: &Path) -> &Path {
+    dir.ancestors()
+        .map(or_dot)
+        .find(|a| a.exists())
+        .unwrap_or(Path::new("."))
 }
 
 /// `.` for the empty path (what `Path::parent` gives for a bare name), else `path`.
@@ -594,12 +602,7 @@ pub fn check_out_folder(dir: &Path, what: &str) -> Result<()> {
             message: format!("is a file, not a folder for {what}"),
         });
     }
-    // The folder, or the nearest of its ancestors that is there.
-    let there = dir
-        .ancestors()
-        .map(or_dot)
-        .find(|a| a.exists())
-        .unwrap_or(Path::new("."));
+    let there = nearest_there(dir);
     let probe = there.join(format!(".tandem-check.{}.tmp", std::process::id()));
     writable(dir, there, &probe)
 }

@@ -355,10 +355,11 @@ fn check_loadable(model: &Model) -> Result<()> {
 /// Trains a model (Algorithm 1, step 1 and the fits of §3 of DESIGN.md).
 ///
 /// # Errors
-/// [`Error::Usage`] for no demos; [`Error::Training`] for one; [`Error::MissingColumn`]; [`Error::TooShort`] for a demo with
-/// fewer samples than the largest basis; [`Error::Range`] for a demo value, or a weight or LMO
-/// term fitted to a demo, beyond what the model's scalar holds; [`Error::Training`] when a fit
-/// is singular or the model would not load for another reason.
+/// [`Error::Usage`] for no demos; [`Error::Training`] for one; [`Error::MissingColumn`];
+/// [`Error::TooShort`] for a demo with fewer samples than the largest basis; [`Error::Range`]
+/// for a demo value, or a weight or LMO term fitted to a demo, beyond what the model's scalar
+/// holds; [`Error::Training`] when a fit is singular or the model would not load for another
+/// reason.
 pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     if demos.is_empty() {
         return Err(Error::Usage("no training demos".into()));

@@ -920,7 +920,6 @@ fn an_output_that_is_one_of_the_commands_inputs_is_refused_before_the_work() {
     write_xy(&d.join("in.csv"), &reaches(1, 30)[0]);
     write_xy(&d.join("a.forecast.csv"), &reaches(1, 30)[0]);
     std::os::unix::fs::symlink("in.csv", d.join("link.csv")).unwrap();
-    std::fs::hard_link(d.join("in.csv"), d.join("hard.csv")).unwrap();
     std::fs::copy(d.join("xy.toml"), d.join("report.md")).unwrap();
     let files = [
         "in.csv",

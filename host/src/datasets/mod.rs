@@ -171,7 +171,7 @@ pub fn check_out(name: &str, dir: &Path) -> Result<()> {
                 0 => format!("{first}, not a {name} demo"),
                 n => format!(
                     "{first} and {n} more {}, not {name} demos",
-                    if n == 1 { "file" } else { "files" }
+                    crate::error::plural(n, "file")
                 ),
             };
             return Err(Error::Output {
