@@ -287,11 +287,12 @@ pub fn forecast<T: Real>(filter: &HostFilter<T>, g: usize, phases: &[f64]) -> Ve
         .collect()
 }
 
-/// `count` phases evenly from `from` to 1.
+/// `count` phases evenly from `from` to 1, as numpy's `linspace(from, 1, count)` (intprim's
+/// forecast grid): a single phase is `from` itself.
 pub fn remaining_phases(from: f64, count: usize) -> Vec<f64> {
     match count {
         0 => Vec::new(),
-        1 => vec![1.0],
+        1 => vec![from],
         _ => (0..count)
             .map(|i| from + (1.0 - from) * i as f64 / (count - 1) as f64)
             .collect(),
@@ -370,6 +371,15 @@ pub fn space_of<T: Real>(filter: &HostFilter<T>, role: Role) -> Option<usize> {
 mod tests {
     use super::*;
     use crate::{datasets, train, Config};
+
+    #[test]
+    fn remaining_phases_are_numpys_linspace_to_one() {
+        // intprim forecasts on np.linspace(δ̂, 1, count): one sample is at δ̂ itself.
+        assert_eq!(remaining_phases(0.25, 0), Vec::<f64>::new());
+        assert_eq!(remaining_phases(0.25, 1), vec![0.25]);
+        assert_eq!(remaining_phases(0.25, 2), vec![0.25, 1.0]);
+        assert_eq!(remaining_phases(0.5, 3), vec![0.5, 0.75, 1.0]);
+    }
 
     #[test]
     fn the_header_names_every_column_of_the_model_even_without_samples() {

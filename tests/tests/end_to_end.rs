@@ -266,9 +266,10 @@ fn the_first_sample_meets_every_member_at_phase_zero() {
 fn intprim_handwriting_heldout_against_intprims_enkf_figures() {
     // The intprim library's EnKF on this split, by the protocol of shared/data/README.md:
     // forecast RMSE of x 0.0872, phase MAE |t/T − δ̂| 0.0072. tandem by the same protocol:
-    // 0.0736 and 0.0082 (seed 2023; a Python recomputation from `tandem infer --forecast`
-    // gave the same). The forecast grid had been shifted one sample later than the protocol's,
-    // and the phase scored as k/(T−1): 0.0120 and 0.0010, which were not like for like.
+    // 0.0767 and 0.0082 (seed 2023). The forecast grid had been shifted one sample later than
+    // the protocol's, and the phase scored as k/(T−1): 0.0120 and 0.0010, which were not like
+    // for like; then the one-sample forecast after sample T − 2 had sat at phase 1, where
+    // intprim's np.linspace(δ̂, 1, 1) puts it at δ̂: 0.0736.
     let root = shared_data().join("intprim-handwriting/heldout");
     let config = Config::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -288,7 +289,7 @@ fn intprim_handwriting_heldout_against_intprims_enkf_figures() {
         enkf.forecast_rmse.unwrap(),
         enkf.forecast_phase_mae.unwrap(),
     );
-    assert!((0.0730..0.0742).contains(&rmse), "forecast RMSE {rmse}");
+    assert!((0.0761..0.0773).contains(&rmse), "forecast RMSE {rmse}");
     assert!(rmse <= 0.0872, "forecast RMSE {rmse}");
     // Behind intprim's 0.0072 on this figure.
     assert!(
