@@ -67,12 +67,13 @@ pub enum Error {
         available: String,
     },
     /// A cell is not a number, or not finite.
-    #[error("{path}: row {row}, column `{column}`: {message}")]
+    #[error("{path}: {at}, column `{column}`: {message}")]
     Value {
         /// The file.
         path: PathBuf,
-        /// 1-based line number in the file (the header is line 1).
-        row: usize,
+        /// Where in the file: `row L` of a CSV (its 1-based line, the header line 1), `sample K`
+        /// (from 1) of a `.npy`, as [`crate::Demo::sample_at`] names them.
+        at: String,
         /// Column name.
         column: String,
         /// What is wrong with the value.

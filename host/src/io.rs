@@ -318,7 +318,7 @@ fn start_line(bytes: &[u8], at: &csv::Position) -> usize {
 fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -> Result<f64> {
     let value_err = |message: String| Error::Value {
         path: path.to_path_buf(),
-        row,
+        at: format!("row {row}"),
         column: column.to_string(),
         message,
     };
@@ -343,7 +343,7 @@ fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -
 ///
 /// # Errors
 /// [`Error::Npy`] for a bad magic, header, dtype, shape or column count; [`Error::Value`] for a
-/// non-finite value (row = sample index + 1).
+/// non-finite value, naming its `sample K` (from 1).
 pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
     npy(path, NpyColumns::Config(columns), None)
 }
@@ -437,7 +437,7 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>) -> Result<Demo
             if !v.is_finite() {
                 return Err(Error::Value {
                     path: path.to_path_buf(),
-                    row: r + 1,
+                    at: format!("sample {}", r + 1),
                     column: columns[c].clone(),
                     message: format!("{v} is not finite"),
                 });
@@ -880,7 +880,8 @@ mod tests {
         std::fs::write(&p, npy_bytes(2, 2, &[1.0, f64::NAN, 3.0, f64::NAN])).unwrap();
         let cols = names(&["a", "b"]);
         let e = read_npy(&p, &cols).unwrap_err().to_string();
-        assert!(e.contains("row 1, column `b`"), "{e}");
+        // A sample of a .npy is named as infer's range errors name it, not as a CSV's line.
+        assert!(e.contains("a.npy: sample 1, column `b`"), "{e}");
         let read = |wanted: &[&str]| {
             read_demo(
                 &p,
