@@ -18,11 +18,14 @@ use std::{
 };
 use tandem_core::{Real, Role};
 
-/// `tandem train`: read, train, write atomically; returns the summary text.
+/// `tandem train`: read, train, write atomically; returns the summary text. `out` is checked
+/// first, as [`check_train_outputs`] does but for the config file, which is not known here.
 ///
 /// # Errors
-/// Any reading, training or writing error.
+/// [`Error::Output`] for an `out` that is a demo of `demos_dir` or cannot be written; any
+/// reading, training or writing error.
 pub fn train(config: &Config, demos_dir: &Path, out: &Path) -> Result<String> {
+    train_outputs(None, demos_dir, out)?;
     let demos = read_folder(demos_dir, &config.npy_columns, &config.all_columns())?;
     let bar = progress(demos.len() as u64, "fitting");
     let model = crate::train::train(&demos, config)?;
@@ -606,7 +609,12 @@ pub fn check_eval_outputs(
 /// # Errors
 /// [`Error::Output`] naming the path and what is wrong with it.
 pub fn check_train_outputs(config: &Path, demos: &Path, out: &Path) -> Result<()> {
-    let mut inputs: Vec<Input> = Input::config(config).into_iter().collect();
+    train_outputs(Some(config), demos, out)
+}
+
+/// [`check_train_outputs`], the config file when it is known.
+fn train_outputs(config: Option<&Path>, demos: &Path, out: &Path) -> Result<()> {
+    let mut inputs: Vec<Input> = config.and_then(Input::config).into_iter().collect();
     inputs.extend(Input::demos(demos, "--demos"));
     refuse_input(out, "--out", "file", &inputs)?;
     check_out_file(out, "the model")

@@ -1043,3 +1043,28 @@ fn an_output_that_is_one_of_the_commands_inputs_is_refused_before_the_work() {
         "xy.toml: --json is the config file; give another file",
     );
 }
+
+#[test]
+fn the_library_train_refuses_a_demo_as_its_output_as_the_command_does() {
+    // `cli::train` is what the command runs after its own checks; a library caller that skips
+    // `check_train_outputs` must not have a demo replaced by the model either.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    train_xy(d, &reaches(5, 30));
+    let demo = d.join("demos/d1.csv");
+    let before = std::fs::read(&demo).unwrap();
+    let config = tandem_host::Config::load(&d.join("xy.toml")).unwrap();
+    let e = tandem_host::cli::train(&config, &d.join("demos"), &demo)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--out is a demo in the --demos folder"), "{e}");
+    assert_eq!(
+        std::fs::read(&demo).unwrap(),
+        before,
+        "the demo was replaced"
+    );
+    let e = tandem_host::cli::train(&config, &d.join("demos"), &d.join("no/m.tdm"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no/m.tdm"), "{e}");
+}
