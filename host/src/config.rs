@@ -72,8 +72,8 @@ pub struct SpaceConfig {
 }
 
 impl SpaceConfig {
-    /// The centres of the first and last basis function (`[0, 1]` by default). A parsed
-    /// config has two or none.
+    /// The centres of the first and last basis function (`[0, 1]` by default). A checked
+    /// config (parsed, or [`Config::check`], which training runs) has two or none.
     pub fn centres(&self) -> [f64; 2] {
         match self.centres.as_deref() {
             Some(&[first, last]) => [first, last],
@@ -267,6 +267,18 @@ impl Config {
         let config: Config = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         config.validate().map_err(err)?;
         Ok(config)
+    }
+
+    /// The checks of [`Config::parse`], for a config built or changed in code; messages name it
+    /// `<config NAME>`.
+    ///
+    /// # Errors
+    /// [`Error::Config`].
+    pub fn check(&self) -> Result<()> {
+        self.validate().map_err(|message| Error::Config {
+            path: PathBuf::from(format!("<config {}>", self.name)),
+            message,
+        })
     }
 
     fn validate(&self) -> std::result::Result<(), String> {

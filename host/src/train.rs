@@ -361,6 +361,8 @@ fn check_loadable(model: &Model) -> Result<()> {
 /// holds; [`Error::Training`] when a fit is singular or the model would not load for another
 /// reason.
 pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
+    // What parsing checks, again for a config built or changed in code.
+    config.check()?;
     if demos.is_empty() {
         return Err(Error::Usage("no training demos".into()));
     }
@@ -663,6 +665,22 @@ mod tests {
         );
         assert!(text.contains(&data.train[0].origin()), "{text}");
         train(&data.train[..2], &config).unwrap();
+    }
+
+    #[test]
+    fn a_config_changed_in_code_is_checked_as_a_parsed_one() {
+        // Three centres had been taken as [0, 1] without a word, where the parser refuses them.
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let mut config = Config::built_in("handwriting").unwrap();
+        config.spaces[1].centres = Some(vec![0.0, 0.5, 1.0]);
+        let Err(err) = train(&data.train, &config) else {
+            panic!("three centres trained");
+        };
+        let text = err.to_string();
+        assert!(
+            text.starts_with("<config handwriting>: ") && text.contains("centres has 3 values"),
+            "{text}"
+        );
     }
 
     #[test]

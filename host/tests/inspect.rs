@@ -11,8 +11,9 @@ fn inspect_ur5(dir: &Path, edits: &[(&str, &str)]) -> String {
     inspect_ur5_with(dir, edits, |_| {})
 }
 
-/// As [`inspect_ur5`], with `change` made to the parsed config (a value a config file may no
-/// longer give, as in a model file written before).
+/// As [`inspect_ur5`], with `change` made to the trained model's config before it is saved (a
+/// value a config file may no longer give, as in a model file written before; training checks
+/// its config as parsing does).
 fn inspect_ur5_with(dir: &Path, edits: &[(&str, &str)], change: fn(&mut Config)) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut text = std::fs::read_to_string(root.join("configs/ur5.toml")).unwrap();
@@ -20,14 +21,12 @@ fn inspect_ur5_with(dir: &Path, edits: &[(&str, &str)], change: fn(&mut Config))
         assert!(text.contains(from), "`{from}` not in ur5.toml");
         text = text.replacen(from, to, 1);
     }
-    let mut config = Config::parse(&text, Path::new("ur5-edited.toml")).unwrap();
-    change(&mut config);
+    let config = Config::parse(&text, Path::new("ur5-edited.toml")).unwrap();
     let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 6).unwrap();
     let path = dir.join("m.tdm");
-    train::train(&data.train, &config)
-        .unwrap()
-        .save(&path)
-        .unwrap();
+    let mut model = train::train(&data.train, &config).unwrap();
+    change(&mut model.config);
+    model.save(&path).unwrap();
     cli::inspect(&path).unwrap()
 }
 
