@@ -2,7 +2,7 @@
 //! the traces the report draws.
 
 use crate::{
-    baselines::kinematic_map,
+    baselines::{kinematic_map, kinematic_map_pose},
     infer::{self, forecast, remaining_phases},
     train::{columns, train},
     Config, Demo, Error, HostFilter, Model, Result,
@@ -652,7 +652,13 @@ fn run_kinematic(
         let task: Vec<Vec<f64>> = trace.task.iter().map(|x| pick(x, &plan.task)).collect();
         let vars = vec![vec![0.0; rows]; task.len()];
         let start = Instant::now();
-        let mapped = kinematic_map(&q0, &task, &vars, |q| robot.arm.jacobian(q), rows);
+        let jacobian = |q: &[f64]| robot.arm.jacobian(q);
+        // A whole pose (position, rotation vector) steps by the rotation between orientations.
+        let mapped = if rows == 6 {
+            kinematic_map_pose(&q0, &task, &vars, jacobian)
+        } else {
+            kinematic_map(&q0, &task, &vars, jacobian, rows)
+        };
         let per_step = start.elapsed().as_secs_f64() * 1e6 / mapped.len().max(1) as f64;
         avg.step_us
             .extend(std::iter::repeat_n(per_step, mapped.len()));

@@ -1,7 +1,7 @@
 //! The kinematic mapping of a task-space estimate into joint space through the robot's own
 //! Jacobian (eq. 3–4): the reference the LMO replaces (paper Fig. 7).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
 /// Singular values below this fraction of the largest are treated as zero in the
 /// pseudo-inverse. Near a singularity J⁺ then drops the lost direction instead of amplifying
@@ -29,6 +29,9 @@ pub fn pseudo_inverse(j: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 /// sample the joint mean and the diagonal of Σ, starting with (q_0, 0); once the SVD fails
 /// (non-finite Jacobian) the rest is NaN.
 ///
+/// The task step is the difference of the estimates, value by value: right for positions (and a
+/// planar angle); a whole pose with a rotation vector takes [`kinematic_map_pose`].
+///
 /// # Panics
 /// When `task_means` and `task_vars` differ in length, a task sample does not hold `rows`
 /// values, or the Jacobian has fewer than `rows` rows or not q_0's number of columns.
@@ -38,6 +41,50 @@ pub fn kinematic_map(
     task_vars: &[Vec<f64>],
     jacobian: impl Fn(&[f64]) -> DMatrix<f64>,
     rows: usize,
+) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let difference = |from: &[f64], to: &[f64]| {
+        DVector::from_iterator(rows, to.iter().zip(from).map(|(b, a)| b - a))
+    };
+    map(q0, task_means, task_vars, jacobian, rows, difference)
+}
+
+/// [`kinematic_map`] for a whole-pose task space, each sample the flange position then its
+/// rotation vector (6 values, the Jacobian's 6 rows): the angular step is the rotation vector
+/// of R(r_{t+1})·R(r_t)⁻¹, the base-frame rotation between the two orientations that the
+/// Jacobian's angular rows take, not r_{t+1} − r_t, which is that only for small rotations
+/// or a fixed axis. The variances are still taken as eq. 4 prints them, per task value.
+///
+/// # Panics
+/// As [`kinematic_map`] with `rows` = 6.
+pub fn kinematic_map_pose(
+    q0: &[f64],
+    task_means: &[Vec<f64>],
+    task_vars: &[Vec<f64>],
+    jacobian: impl Fn(&[f64]) -> DMatrix<f64>,
+) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let rotation = |r: &[f64]| UnitQuaternion::from_scaled_axis(Vector3::new(r[3], r[4], r[5]));
+    let difference = |from: &[f64], to: &[f64]| {
+        let angular = (rotation(to) * rotation(from).inverse()).scaled_axis();
+        DVector::from_column_slice(&[
+            to[0] - from[0],
+            to[1] - from[1],
+            to[2] - from[2],
+            angular.x,
+            angular.y,
+            angular.z,
+        ])
+    };
+    map(q0, task_means, task_vars, jacobian, 6, difference)
+}
+
+/// Eq. 3–4 with the task step ξ_{t+1} − ξ_t given by `difference(ξ_t, ξ_{t+1})`.
+fn map(
+    q0: &[f64],
+    task_means: &[Vec<f64>],
+    task_vars: &[Vec<f64>],
+    jacobian: impl Fn(&[f64]) -> DMatrix<f64>,
+    rows: usize,
+    difference: impl Fn(&[f64], &[f64]) -> DVector<f64>,
 ) -> Vec<(Vec<f64>, Vec<f64>)> {
     assert_eq!(
         task_means.len(),
@@ -67,7 +114,8 @@ pub fn kinematic_map(
         match pseudo_inverse(&full.rows(0, rows).into_owned()) {
             Some(pinv) => {
                 // eq. 3
-                q += &pinv * (task(&task_means[t]) - task(&task_means[t - 1]));
+                let (from, to) = (task(&task_means[t - 1]), task(&task_means[t]));
+                q += &pinv * difference(from.as_slice(), to.as_slice());
                 // eq. 4
                 let var = DMatrix::from_diagonal(&task(&task_vars[t - 1]));
                 sigma += &pinv * var * pinv.transpose();
@@ -208,6 +256,31 @@ mod tests {
             assert!((out[2].0[d] - q2[d]).abs() < 1e-12);
             assert!((out[2].1[d] - 2.0 * step[(d, d)]).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn a_pose_task_steps_by_the_rotation_between_orientations() {
+        // Three joints that turn the flange about the base x, y and z axes (J = [0; I]) follow
+        // a rotation about x by 0.5 rad from R_z(2): their angles must end at (0.5, 0, 0).
+        let j = DMatrix::from_fn(6, 3, |r, c| if r == c + 3 { 1.0 } else { 0.0 });
+        let start = UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 2.0));
+        let means: Vec<Vec<f64>> = (0..=50)
+            .map(|k| {
+                let about_x = Vector3::new(0.5 * f64::from(k) / 50.0, 0.0, 0.0);
+                let r = (UnitQuaternion::from_scaled_axis(about_x) * start).scaled_axis();
+                vec![0.0, 0.0, 0.0, r.x, r.y, r.z]
+            })
+            .collect();
+        let vars = vec![vec![0.0; 6]; means.len()];
+        let pose = kinematic_map_pose(&[0.0; 3], &means, &vars, |_| j.clone());
+        let q = &pose.last().unwrap().0;
+        for (got, want) in q.iter().zip([0.5, 0.0, 0.0]) {
+            assert!((got - want).abs() < 1e-12, "{q:?}");
+        }
+        // Differences of rotation vectors, as the baseline had taken them: far off.
+        let linear = kinematic_map(&[0.0; 3], &means, &vars, |_| j.clone(), 6);
+        let q = &linear.last().unwrap().0;
+        assert!((q[0] - 0.5).abs() + q[1].abs() > 0.1, "{q:?}");
     }
 
     #[test]

@@ -10,7 +10,7 @@ mod kinematic;
 
 pub use ekf::{Ekf, EkfOutput, EKF_JITTER};
 pub use ip::{Ip, IpOutput, Posterior, IP_RIDGE};
-pub use kinematic::{kinematic_map, pseudo_inverse, PINV_RTOL};
+pub use kinematic::{kinematic_map, kinematic_map_pose, pseudo_inverse, PINV_RTOL};
 
 use tandem_core::{Basis, Layout, Role};
 
