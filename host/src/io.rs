@@ -15,7 +15,8 @@ use std::{
 pub enum Cells {
     /// Every cell must hold a finite number (training).
     Required,
-    /// An empty cell is a missing value, stored as NaN (inference: a partial sample).
+    /// An empty cell, or a NaN in a `.npy`, is a missing value, stored as NaN (inference: a
+    /// partial sample).
     MayBeEmpty,
 }
 
@@ -150,7 +151,8 @@ fn has_extension(path: &Path, ext: &str) -> bool {
 }
 
 /// Reads one demo file (`.npy` by extension, in any case, its columns named by `npy`; CSV
-/// otherwise), keeping only the columns `wanted`, in the file's order. The cells of other columns are not read (a log's
+/// otherwise), keeping only the columns `wanted`, in the file's order. With
+/// [`Cells::MayBeEmpty`] an empty CSV cell or a NaN in a `.npy` is a missing value (NaN). The cells of other columns are not read (a log's
 /// timestamps or notes may be text), but every row must still have as many cells as the
 /// header.
 ///
@@ -160,7 +162,7 @@ fn has_extension(path: &Path, ext: &str) -> bool {
 /// [`Error::Npy`], or [`Error::MissingColumn`] naming the file when it lacks a wanted column.
 pub fn read_demo(path: &Path, npy: NpyColumns, cells: Cells, wanted: &[String]) -> Result<Demo> {
     if has_extension(path, "npy") {
-        self::npy(path, npy, Some(wanted))
+        self::npy(path, npy, Some(wanted), cells)
     } else {
         csv(path, cells, Some(wanted))
     }
@@ -345,10 +347,12 @@ fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -
 /// [`Error::Npy`] for a bad magic, header, dtype, shape or column count; [`Error::Value`] for a
 /// non-finite value, naming its `sample K` (from 1).
 pub fn read_npy(path: &Path, columns: &[String]) -> Result<Demo> {
-    npy(path, NpyColumns::Config(columns), None)
+    npy(path, NpyColumns::Config(columns), None, Cells::Required)
 }
 
-fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>) -> Result<Demo> {
+/// A `.npy`'s columns `wanted` (all when `None`); with [`Cells::MayBeEmpty`] a NaN is a
+/// missing value, as an empty CSV cell is.
+fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>, cells: Cells) -> Result<Demo> {
     let columns = names.names();
     let bytes = std::fs::read(path).map_err(io(path))?;
     let npy_err = |message: &str| Error::Npy {
@@ -434,7 +438,8 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>) -> Result<Demo
     for (r, row) in samples.iter_mut().enumerate() {
         for (&c, v) in keep.iter().zip(row.iter_mut()) {
             *v = value(if fortran { c * rows + r } else { r * cols + c });
-            if !v.is_finite() {
+            let missing = v.is_nan() && cells == Cells::MayBeEmpty;
+            if !(v.is_finite() || missing) {
                 return Err(Error::Value {
                     path: path.to_path_buf(),
                     at: format!("sample {}", r + 1),
@@ -871,6 +876,25 @@ mod tests {
         let p = file(dir.path(), "b.csv", "x,y\n1,2,\n");
         let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
         assert!(e.contains("row 2: 3 fields, the header has 2"), "{e}");
+    }
+
+    #[test]
+    fn a_nan_in_an_npy_is_a_missing_value_where_a_csv_may_have_empty_cells() {
+        // NaN is how an array marks a dropout; infer had refused it, so that a .npy could hold
+        // no missing value at all. Infinity is still an error, and training takes no NaN.
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        let cols = names(&["a", "b"]);
+        std::fs::write(&p, npy_bytes(2, 2, &[1.0, f64::NAN, 3.0, 4.0])).unwrap();
+        let read = |cells| read_demo(&p, NpyColumns::Config(&cols), cells, &cols);
+        let d = read(Cells::MayBeEmpty).unwrap();
+        assert!(d.samples[0][1].is_nan());
+        assert_eq!(d.samples[1], vec![3.0, 4.0]);
+        let e = read(Cells::Required).unwrap_err().to_string();
+        assert!(e.contains("sample 1, column `b`: NaN is not finite"), "{e}");
+        std::fs::write(&p, npy_bytes(2, 2, &[1.0, f64::INFINITY, 3.0, 4.0])).unwrap();
+        let e = read(Cells::MayBeEmpty).unwrap_err().to_string();
+        assert!(e.contains("sample 1, column `b`: inf is not finite"), "{e}");
     }
 
     #[test]

@@ -346,6 +346,21 @@ fn infer_reads_npy_demos_by_the_column_names_the_model_was_trained_with() {
     );
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     assert_eq!(stdout(&out).lines().count(), 31);
+    // A NaN is a dropout of the observed x (column 3), as an empty CSV cell is.
+    let mut rows: Vec<Vec<f64>> = reaches(1, 30)[0]
+        .iter()
+        .enumerate()
+        .map(|(k, (x, y))| vec![k as f64, *y, *x])
+        .collect();
+    rows[4][2] = f64::NAN;
+    write_npy(&dir.path().join("gap.npy"), &rows);
+    let out = tandem_in(
+        dir.path(),
+        &["infer", "--model", "npy.tdm", "--input", "gap.npy"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let counts = status_counts(&stdout(&out));
+    assert_eq!(counts.get("missing"), Some(&1), "{counts:?}");
     let out = tandem_in(dir.path(), &["inspect", "npy.tdm"]);
     assert!(
         stdout(&out).contains("npy columns  t, y, x"),
