@@ -1,5 +1,6 @@
 //! Any bytes as a CSV demo (`read_csv`, both cell modes), as a `.npy` demo (`read_npy` with
-//! three column names) and as config text (`Config::parse`): `Ok` or `Err`, never a panic.
+//! three column names, and `read_demo` of a `.npy` with missing values allowed, as `tandem
+//! infer` reads it) and as config text (`Config::parse`): `Ok` or `Err`, never a panic.
 //!
 //! The readers take a path, so the bytes go to one scratch file per fuzzing process under
 //! /tmp (rewritten for every input).
@@ -11,7 +12,7 @@ use std::{
     sync::OnceLock,
 };
 use tandem_host::{
-    io::{read_csv, read_npy, Cells},
+    io::{read_csv, read_demo, read_npy, Cells, NpyColumns},
     Config, Demo,
 };
 
@@ -23,6 +24,12 @@ fn scratch() -> &'static Path {
             std::process::id()
         ))
     })
+}
+
+/// As [`scratch`], named `.npy` (`read_demo` goes by the extension).
+fn scratch_npy() -> &'static Path {
+    static PATH: OnceLock<PathBuf> = OnceLock::new();
+    PATH.get_or_init(|| scratch().with_extension("npy"))
 }
 
 fn check_demo(demo: &Demo, what: &str, nan_allowed: bool) {
@@ -61,9 +68,31 @@ fuzz_target!(|data: &[u8]| {
     }
 
     let columns: Vec<String> = ["x", "y", "z"].map(String::from).to_vec();
-    if let Ok(d) = read_npy(path, &columns) {
+    let strict = read_npy(path, &columns);
+    if let Ok(d) = &strict {
         assert_eq!(d.columns, columns);
-        check_demo(&d, "npy", false);
+        check_demo(d, "npy", false);
+    }
+    let npy = scratch_npy();
+    std::fs::write(npy, data).expect("write the scratch file");
+    let lenient = read_demo(
+        npy,
+        NpyColumns::Config(&columns),
+        Cells::MayBeEmpty,
+        &columns,
+    );
+    if let Ok(d) = &lenient {
+        assert_eq!(d.columns, columns);
+        check_demo(d, "npy MayBeEmpty", true);
+    }
+    if let Ok(d) = &strict {
+        // What the strict read takes the lenient one takes, with the same values.
+        let same = lenient.as_ref().ok().map(|l| &l.samples);
+        assert_eq!(
+            same,
+            Some(&d.samples),
+            "npy Required Ok but MayBeEmpty differs"
+        );
     }
 
     let text = String::from_utf8_lossy(data);
