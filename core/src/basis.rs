@@ -53,11 +53,17 @@ impl<T: Real> Basis<T> {
     ///
     /// # Errors
     /// [`Error::Layout`] for a count of 0 or above [`MAX_BASIS`], a width that is not finite and
-    /// positive, or non-finite centres.
+    /// positive, non-finite centres, or constants of the evaluation that are not finite in `T`:
+    /// 1/h, the centre spacing Δc, Δc²/h (a width of 1e-40 or centres ±3e38 in f32).
     pub fn validate(&self) -> Result<(), Error> {
         let count_ok = self.count >= 1 && usize::from(self.count) <= MAX_BASIS;
         let width_ok = self.width.is_finite() && self.width > T::ZERO;
-        if count_ok && width_ok && self.start.is_finite() && self.end.is_finite() {
+        let prepared = self.prepare();
+        let constants_ok = [prepared.step, prepared.inv_h, prepared.half_step_sq]
+            .iter()
+            .all(|v| v.is_finite());
+        let centres_ok = self.start.is_finite() && self.end.is_finite();
+        if count_ok && width_ok && centres_ok && constants_ok {
             Ok(())
         } else {
             Err(Error::Layout)
@@ -516,6 +522,32 @@ mod tests {
         assert!(Basis::new(3, f64::NAN).validate().is_err());
         assert!(Basis::new(65, 0.1).validate().is_err());
         assert!(Basis::new(3, 0.1).validate().is_ok());
+    }
+
+    #[test]
+    fn a_basis_whose_constants_overflow_is_rejected() {
+        // Finite and positive, yet 1/h = inf (values NaN or 0), or a centre spacing of inf
+        // (NaN centres): a model that boots and never updates. Both had passed.
+        assert!(Basis::new(3, 1e-40f32).validate().is_err());
+        let wide = Basis {
+            start: -3e38f32,
+            end: 3e38,
+            ..Basis::new(3, 0.1)
+        };
+        assert!(wide.validate().is_err());
+        // Δc²/h beyond the scalar: the recurrence's factor q would be 0 · inf.
+        let far = Basis {
+            start: 0.0f32,
+            end: 1e20,
+            ..Basis::new(3, 0.1)
+        };
+        assert!(far.validate().is_err());
+        let one = Basis {
+            start: 0.5f32,
+            end: 0.5,
+            ..Basis::new(1, 1e-30)
+        };
+        assert!(one.validate().is_ok());
     }
 
     #[test]

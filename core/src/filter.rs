@@ -377,6 +377,9 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         }
         forward_substitute(&s, &mut z, m);
         let nis = z.iter().take(m).fold(T::ZERO, |acc, &v| acc + v * v);
+        // Beyond the scalar (a finite sample far enough off): the largest value, not an inf or
+        // a NaN whose sign the host and the board would give differently.
+        let nis = if nis.is_finite() { nis } else { T::MAX };
         if self.params.gate.is_some_and(|gate| !(nis <= gate)) {
             return Ok((Status::Outlier, nis));
         }

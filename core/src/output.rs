@@ -72,7 +72,8 @@ impl<T: Real> Estimate<T> {
 pub struct Output<T> {
     /// What happened to the sample.
     pub status: Status,
-    /// Normalised innovation squared ν̄ᵀ S⁻¹ ν̄ of the sample (0 when there was none).
+    /// Normalised innovation squared ν̄ᵀ S⁻¹ ν̄ of the sample (0 when there was none), always
+    /// finite: the scalar's largest value when it overflows (a finite sample far enough off).
     pub nis: T,
     /// Ensemble mean of the phase δ.
     pub phase: T,

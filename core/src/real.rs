@@ -45,6 +45,8 @@ pub trait Real:
     const LIMIT: Self;
     /// Machine epsilon: the gap between 1 and the next larger value.
     const EPSILON: Self;
+    /// The largest finite value.
+    const MAX: Self;
     /// Whether `v` is finite and below [`Real::LIMIT`] in magnitude: what a state entry must
     /// be (NaN is not).
     fn within_limit(v: Self) -> bool {
@@ -178,6 +180,7 @@ impl Real for f32 {
     const HALF: Self = 0.5;
     const LIMIT: Self = 1.0e6;
     const EPSILON: Self = f32::EPSILON;
+    const MAX: Self = f32::MAX;
     const TAG: u8 = 4;
     const BYTES: usize = 4;
     #[inline]
@@ -254,6 +257,7 @@ impl Real for f64 {
     const HALF: Self = 0.5;
     const LIMIT: Self = 1.0e60;
     const EPSILON: Self = f64::EPSILON;
+    const MAX: Self = f64::MAX;
     const TAG: u8 = 8;
     const BYTES: usize = 8;
     #[inline]

@@ -608,6 +608,25 @@ fn nis_by_hand(f: &common::VecFilter<f64>, y: [f64; 2]) -> (f64, [f64; 2], [f64;
 }
 
 #[test]
+fn a_sample_whose_nis_overflows_is_an_outlier_with_the_largest_nis_not_inf_or_nan() {
+    // A finite sample so far off that ν̄ᵀS⁻¹ν̄ overflows: the NIS had come out inf, or NaN with
+    // a sign that differs between the host and the board.
+    let mut settings = noisy_settings();
+    settings.gate = Some(GATE);
+    let (params, ensemble) = family_model(2, &settings);
+    for far in [[1e300, 0.0], [f64::MAX, -f64::MAX], [f64::MAX, f64::MAX]] {
+        let mut a = filter(params.clone(), ensemble.clone());
+        let mut b = filter(params.clone(), ensemble.clone());
+        let oa = a.step(Some(&far)).unwrap();
+        let ob = b.step(None).unwrap();
+        assert_eq!(oa.status, Status::Outlier, "{far:?}");
+        assert_eq!(oa.nis, f64::MAX, "{far:?}");
+        assert_eq!(bits(a.ensemble()), bits(b.ensemble()));
+        assert_eq!(output_bits(&oa).1[1..], output_bits(&ob).1[1..]);
+    }
+}
+
+#[test]
 fn an_observation_far_outside_the_ensemble_is_gated_as_an_outlier() {
     let mut settings = noisy_settings();
     settings.gate = Some(GATE);
