@@ -416,6 +416,10 @@ def counting_hook(step, tick, ticks):
     cache = {}
     total = last = taken = 0
     marks = [0]  # step entries already summed into step.per_tick
+    # Entries into `tick` before the first filter step: with the tick inlined into its caller,
+    # the first tick's own code can be entered and left before its step (the code layout
+    # splits it), and that part belongs to the entry that holds the step.
+    before = []
 
     def on_block(uc, addr, size, _):
         nonlocal total, last, taken
@@ -426,10 +430,15 @@ def counting_hook(step, tick, ticks):
         _, n, in_step, in_tick = entry
         total += n
         if tick.follow(uc, addr, size, n, in_tick):
-            step.per_tick.append(sum(step.entries[marks[0]:]))
-            marks[0] = len(step.entries)
-            if len(tick.entries) == ticks:
-                uc.emu_stop()
+            if not step.entries and not step.state:
+                before.append(tick.entries.pop())
+            else:
+                tick.entries[-1] += sum(before)
+                before.clear()
+                step.per_tick.append(sum(step.entries[marks[0]:]))
+                marks[0] = len(step.entries)
+                if len(tick.entries) == ticks:
+                    uc.emu_stop()
         step.follow(uc, addr, size, n, in_step)
         if step.state:
             step.blocks[addr] = step.blocks.get(addr, 0) + 1
@@ -441,6 +450,8 @@ def counting_hook(step, tick, ticks):
 
     def finish():
         tick.close()
+        # No step at all (the safe state): the entries stand as they were.
+        tick.entries[:0] = before
         step.close()
         step.taken = taken
         return total, cache

@@ -48,6 +48,15 @@ pub enum Event {
         /// Tick concerned.
         tick: u32,
     },
+    /// The sensor gave no usable sample for [`crate::Config::silence_ticks`] ticks in a row:
+    /// once per such stretch. The filter predicts on; with [`crate::Config::hold_when_silent`]
+    /// the actuator was stopped too, until a usable sample comes again.
+    SensorSilent {
+        /// Tick that completed the stretch.
+        tick: u32,
+        /// Ticks in the stretch so far.
+        ticks: u32,
+    },
 }
 
 /// Where the loop's events go: a UART, an RTT channel, a status frame on a field bus.

@@ -11,21 +11,36 @@ pub struct Config {
     /// tick, so it must be the rate the demonstrations were recorded at.
     pub rate_hz: u32,
     /// Most samples taken from the sensor in one tick: a guard against a sensor that never
-    /// runs dry. Samples beyond it wait for the next tick.
+    /// runs dry. Samples beyond it wait for the next tick. 0 is taken as 1.
     pub max_polls: u16,
+    /// Ticks in a row without a usable sample (none, or one with a NaN or an infinity) after
+    /// which the sensor counts as silent: [`Event::SensorSilent`] once per such stretch. 0
+    /// never. Through a short gap (an occlusion) the filter predicts the partner on, as the
+    /// paper's does; a sensor that has died would otherwise go unnoticed while the robot plays
+    /// the rest of the motion.
+    pub silence_ticks: u32,
+    /// Whether a silent sensor also stops the robot: [`Actuator::stop`] once, then no command
+    /// (each tick counted in [`Counters::held`]) until a usable sample comes again. The filter
+    /// predicts on meanwhile.
+    pub hold_when_silent: bool,
 }
 
 impl Config {
-    /// 120 Hz, at most 64 samples polled a tick.
+    /// 120 Hz, at most 64 samples polled a tick; the sensor silent after 120 ticks (1 s at
+    /// 120 Hz) without a usable sample, reported and not held.
     pub const DEFAULT: Self = Self {
         rate_hz: 120,
         max_polls: 64,
+        silence_ticks: 120,
+        hold_when_silent: false,
     };
 
     /// Offset of tick `k`'s deadline from boot (µs): tick k is due (k + 1)/rate after boot.
     /// Computed from k, not summed, so an inexact period (8333⅓ µs at 120 Hz) does not drift.
-    pub fn deadline_us(&self, k: u32) -> u64 {
-        (u64::from(k) + 1) * 1_000_000 / u64::from(self.rate_hz.max(1))
+    /// (k + 1)·10⁶ stops at `u64::MAX`, which takes 4.9 million years at 120 Hz (213 days at
+    /// 1 MHz, a rate no step keeps up with).
+    pub fn deadline_us(&self, k: u64) -> u64 {
+        k.saturating_add(1).saturating_mul(1_000_000) / u64::from(self.rate_hz.max(1))
     }
 }
 
@@ -51,7 +66,8 @@ pub struct Devices<C, S, A, L> {
 /// What the loop has counted since boot. In a running loop every sample that enters the queue
 /// ends in exactly one of `overruns`, `stale`, `updates`, `outliers`, `non_finite` or `rejected`,
 /// and every tick either took a sample or is `missing`. In the safe state only `ticks`,
-/// `received`, `overruns` and `late` move: samples are drained and discarded.
+/// `received`, `overruns` and `late` move: samples are drained and discarded. Each counter
+/// stops at `u32::MAX` (49.7 days of a 1 kHz sensor's samples) rather than wrap.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Counters {
@@ -75,7 +91,8 @@ pub struct Counters {
     pub rejected: u32,
     /// Ticks without a sample: predict only.
     pub missing: u32,
-    /// Ticks whose estimate was not finite: no command, actuator stopped.
+    /// Ticks without a command, the actuator stopped: the estimate was not finite, or the
+    /// sensor was silent with [`Config::hold_when_silent`].
     pub held: u32,
     /// Ticks that started after the next one was due.
     pub late: u32,
@@ -119,6 +136,15 @@ pub struct Firmware<'s, const N: usize, const E: usize, const M: usize, const Q:
     config: Config,
     counters: Counters,
     boot_us: u64,
+    /// Ticks since boot, for the schedule ([`Counters::ticks`] stops at `u32::MAX`).
+    tick: u64,
+    /// Ticks in a row without a usable sample.
+    silent_for: u32,
+}
+
+/// `n` + 1, stopping at `u32::MAX`.
+fn bump(n: &mut u32) {
+    *n = n.saturating_add(1);
 }
 
 impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmware<'s, N, E, M, Q> {
@@ -156,13 +182,22 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             config,
             counters: Counters::default(),
             boot_us,
+            tick: 0,
+            silent_for: 0,
         }
     }
 
     /// One control tick: wait for its deadline, move the sensor's new samples into the queue,
     /// step the filter on the newest (or predict only), and send the fused joint command.
     /// Returns the outputs whose fused estimate was sent; `None` in the safe state, or when the
-    /// estimate was not finite (the actuator was stopped instead).
+    /// estimate was not finite or the sensor silent with [`Config::hold_when_silent`] (the
+    /// actuator was stopped instead).
+    ///
+    /// The schedule is fixed at boot: tick k is due (k + 1)/rate after it. A tick that starts
+    /// after the next one was due is counted `late`, and the ticks a stall has passed over run
+    /// back to back, each predicting and commanding, until the loop is on time again: after a
+    /// 1 s stall at 120 Hz, 120 ticks run at once and the phase catches up with the partner
+    /// (their commands reach the actuator in a burst; the last is the current one).
     pub fn tick<C, S, A, L>(&mut self, devices: &mut Devices<C, S, A, L>) -> Option<Output<f32>>
     where
         C: Clock,
@@ -170,13 +205,17 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         A: Actuator,
         L: LogSink,
     {
-        let k = self.counters.ticks;
-        self.counters.ticks = k.saturating_add(1);
-        let deadline = self.boot_us + self.config.deadline_us(k);
+        let at = self.tick;
+        self.tick = at.saturating_add(1);
+        // Events name the tick by a u32: the last one past 2³² ticks (414 days at 120 Hz).
+        let k = u32::try_from(at).unwrap_or(u32::MAX);
+        bump(&mut self.counters.ticks);
+        let deadline = self.boot_us.saturating_add(self.config.deadline_us(at));
+        let next = (self.boot_us).saturating_add(self.config.deadline_us(at.saturating_add(1)));
         devices.clock.wait_until(deadline);
         let now = devices.clock.now_us();
-        if now >= self.boot_us + self.config.deadline_us(k.saturating_add(1)) {
-            self.counters.late += 1;
+        if now >= next {
+            bump(&mut self.counters.late);
             devices.log.event(&Event::Late { tick: k });
         }
         self.ingest(k, now, devices);
@@ -185,16 +224,18 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             return None;
         };
         let counters = &mut self.counters;
-        counters.stale += stale as u32;
+        counters.stale = counters.stale.saturating_add(stale as u32);
+        let mut usable = sample.is_some();
         let result = match sample {
             None => {
-                counters.missing += 1;
+                bump(&mut counters.missing);
                 filter.step(None)
             }
             Some(sample) => match filter.step(Some(&sample.values)) {
                 // The filter left the state untouched: predict as for a missing sample.
                 Err(tandem_core::Error::NonFinite { dof }) => {
-                    counters.non_finite += 1;
+                    usable = false;
+                    bump(&mut counters.non_finite);
                     devices.log.event(&Event::NonFinite { tick: k, dof });
                     filter.step(None)
                 }
@@ -204,19 +245,29 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         let output = match result {
             Ok(output) => {
                 match output.status {
-                    Status::Accepted | Status::Partial => counters.updates += 1,
-                    Status::Outlier => counters.outliers += 1,
+                    Status::Accepted | Status::Partial => bump(&mut counters.updates),
+                    Status::Outlier => bump(&mut counters.outliers),
                     Status::Missing => {}
                 }
                 output
             }
             // The predict step was applied, the update skipped; the outputs still stand.
             Err(error) => {
-                counters.rejected += 1;
+                bump(&mut counters.rejected);
                 devices.log.event(&Event::Rejected { tick: k, error });
                 filter.estimate(Status::Missing, 0.0)
             }
         };
+        self.silent_for = if usable {
+            0
+        } else {
+            self.silent_for.saturating_add(1)
+        };
+        let limit = self.config.silence_ticks;
+        if limit > 0 && self.silent_for >= limit && self.silent(k, devices) {
+            return None;
+        }
+        let counters = &mut self.counters;
         let fused = &output.fused;
         if fused
             .mean()
@@ -225,14 +276,41 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             .all(|v| v.is_finite())
         {
             devices.actuator.command(fused);
-            counters.commands += 1;
+            bump(&mut counters.commands);
             Some(output)
         } else {
-            counters.held += 1;
+            bump(&mut counters.held);
             devices.actuator.stop();
             devices.log.event(&Event::Held { tick: k });
             None
         }
+    }
+
+    /// A tick of a silent sensor ([`Config::silence_ticks`] reached): the event on the first,
+    /// and with [`Config::hold_when_silent`] the stop on the first and the count of every one;
+    /// whether to send no command. Out of line: the tick's own code stays as it was.
+    #[cold]
+    #[inline(never)]
+    fn silent<C, S, A: Actuator, L: LogSink>(
+        &mut self,
+        tick: u32,
+        devices: &mut Devices<C, S, A, L>,
+    ) -> bool {
+        let first = self.silent_for == self.config.silence_ticks;
+        if first {
+            devices.log.event(&Event::SensorSilent {
+                tick,
+                ticks: self.silent_for,
+            });
+        }
+        if !self.config.hold_when_silent {
+            return false;
+        }
+        bump(&mut self.counters.held);
+        if first {
+            devices.actuator.stop();
+        }
+        true
     }
 
     /// Runs `ticks` ticks.
@@ -279,13 +357,13 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         now: u64,
         devices: &mut Devices<C, S, A, L>,
     ) {
-        for _ in 0..self.config.max_polls {
+        for _ in 0..self.config.max_polls.max(1) {
             let Some(sample) = devices.sensor.poll(now) else {
                 break;
             };
-            self.counters.received += 1;
+            bump(&mut self.counters.received);
             if self.queue.push(sample).is_err() {
-                self.counters.overruns += 1;
+                bump(&mut self.counters.overruns);
                 devices.log.event(&Event::Overrun { tick });
             }
         }
@@ -311,4 +389,114 @@ fn start<'s, const N: usize, const E: usize, const M: usize>(
         });
     }
     Ok(filter)
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use crate::{
+        replay::{ManualClock, RecordingActuator},
+        Sample,
+    };
+    use std::{boxed::Box, vec};
+
+    const MODEL: &[u8] = include_bytes!("../../board/assets/model.tdm");
+    type Board = Storage<f32, 158, 45, 3>;
+
+    /// A sensor with `per_tick` samples for every poll round: one that never runs dry.
+    struct Flood {
+        per_tick: u32,
+        left: u32,
+    }
+
+    impl Sensor<3> for Flood {
+        fn poll(&mut self, now_us: u64) -> Option<Sample<3>> {
+            if self.left == 0 {
+                self.left = self.per_tick;
+                return None;
+            }
+            self.left -= 1;
+            Some(Sample {
+                time_us: now_us,
+                values: [0.4, 0.1, 0.3],
+            })
+        }
+    }
+
+    type Flooded<'a> = Devices<ManualClock, Flood, RecordingActuator<'a, 6>, ()>;
+
+    /// `run` on the shipped model booted with a sensor of `per_tick` samples a tick.
+    fn with_firmware(per_tick: u32, run: impl FnOnce(&mut Firmware<158, 45, 3>, &mut Flooded)) {
+        let mut storage = Box::new(Board::new());
+        let mut out = vec![0.0f32; 6 * 8];
+        let mut devices = Devices {
+            clock: ManualClock::new(),
+            sensor: Flood {
+                per_tick,
+                left: per_tick,
+            },
+            actuator: RecordingActuator::<6>::new(&mut out),
+            log: (),
+        };
+        let mut fw = Firmware::boot(MODEL, &mut storage, Config::default(), &mut devices);
+        assert_eq!(fw.fault(), None);
+        run(&mut fw, &mut devices);
+    }
+
+    #[test]
+    fn counters_stop_at_their_largest_value_instead_of_overflowing() {
+        // Sample 2³² of a 1 kHz sensor comes after 49.7 days: `received += 1` had panicked
+        // (overflow checks on) or wrapped (off), breaking the counters' balance.
+        with_firmware(3, |fw, devices| {
+            let near = u32::MAX - 1;
+            fw.counters = Counters {
+                ticks: near,
+                commands: near,
+                received: near,
+                overruns: near,
+                stale: near,
+                updates: near,
+                outliers: near,
+                non_finite: near,
+                rejected: near,
+                missing: near,
+                held: near,
+                late: near,
+            };
+            fw.run(devices, 4);
+            let c = fw.counters();
+            assert_eq!(
+                (c.ticks, c.commands, c.received, c.stale, c.updates),
+                (u32::MAX, u32::MAX, u32::MAX, u32::MAX, u32::MAX)
+            );
+        });
+    }
+
+    #[test]
+    fn the_schedule_keeps_its_rate_past_two_to_the_32_ticks() {
+        // Tick 2³² at 120 Hz is 414 days after boot. The tick count had saturated, so every
+        // deadline from then on was the same and the loop ran as fast as the CPU went.
+        with_firmware(1, |fw, devices| {
+            fw.tick = u64::from(u32::MAX) - 2;
+            let mut times = vec![];
+            for _ in 0..6 {
+                fw.tick(devices);
+                times.push(devices.clock.now());
+            }
+            for w in times.windows(2) {
+                let period = w[1] - w[0];
+                assert!((8333..=8334).contains(&period), "{times:?}");
+            }
+            assert_eq!(fw.counters().ticks, 6);
+        });
+        // Deadlines far beyond any real run do not overflow either (1e13 ticks is 2,600 years
+        // at 120 Hz; past u64's range the product stops at its largest value).
+        let config = Config::default();
+        let far = config.deadline_us(10_000_000_000_000);
+        assert_eq!(far, 83_333_333_333_341_666);
+        assert_eq!(config.deadline_us(u64::MAX), u64::MAX / 120);
+        assert_eq!(config.deadline_us(119), 1_000_000);
+        assert_eq!(config.deadline_us(0), 8333);
+    }
 }

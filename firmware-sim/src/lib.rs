@@ -15,7 +15,12 @@
 //!   step the filter on the newest sample or predict only, and send the fused command.
 //! - **Robustness:** a NaN or infinite sample, a dropped sample, a burst faster than the loop
 //!   and a filter update that fails (S not positive definite, collapse, overflow) all keep the
-//!   loop running, are counted in [`Counters`] and leave the state as a predict-only tick would.
+//!   loop running, are counted in [`Counters`] and leave the ensemble as a predict-only tick
+//!   would. (An update refused for overflow has drawn its perturbations before the check, so the
+//!   random stream has moved on: the ticks after it differ from those after a missing sample.)
+//!   A sensor silent for [`Config::silence_ticks`] ticks is reported ([`Event::SensorSilent`]);
+//!   with [`Config::hold_when_silent`] the robot also stops until samples come again. The
+//!   schedule is fixed at boot and a stall is caught up tick by tick ([`Firmware::tick`]).
 //!   A model that does not decode, or has other sizes than the firmware was built for, leaves it
 //!   in the safe state: [`Actuator::stop`] once, an [`Error`] with a numeric [`Error::code`],
 //!   and no command ever.

@@ -6,8 +6,10 @@ use heapless::Deque;
 /// Up to `Q` samples waiting for the next tick. It never grows: when full, the oldest sample
 /// makes room for the newest (the newest is what the next tick uses) and the loss is counted.
 ///
-/// On a board whose sensor driver pushes from an interrupt, wrap it in a critical-section
-/// mutex; the replay harness and the board image push from the loop itself.
+/// The firmware owns its queue and fills it from [`crate::Sensor::poll`] at the start of each
+/// tick. A sensor driver that receives in an interrupt keeps its own interrupt-safe queue
+/// (a `heapless::spsc` one, say) and hands its frames over in `poll`, as the crate docs'
+/// *Your own hardware* sketch does.
 #[derive(Debug)]
 pub struct SampleQueue<const M: usize, const Q: usize> {
     samples: Deque<Sample<M>, Q>,

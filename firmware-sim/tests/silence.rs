@@ -1,0 +1,121 @@
+//! A sensor that goes quiet: the loop reports it once the silence is long enough, and with
+//! `hold_when_silent` stops the robot until samples come again. Also `max_polls = 0`.
+
+mod common;
+
+use common::*;
+use tandem_firmware_sim::{
+    replay::{ManualClock, RecordingActuator, RecordingLog, ReplaySensor},
+    Config, Counters, Devices, Event, Firmware, Sample, Sensor,
+};
+
+/// The recording, with every sample received in `[from, to)` µs thrown away: a tracker that
+/// died and came back.
+struct Gap<'a> {
+    inner: ReplaySensor<'a, M>,
+    from: u64,
+    to: u64,
+}
+
+impl Sensor<M> for Gap<'_> {
+    fn poll(&mut self, now_us: u64) -> Option<Sample<M>> {
+        loop {
+            let s = self.inner.poll(now_us)?;
+            if !(self.from..self.to).contains(&s.time_us) {
+                return Some(s);
+            }
+        }
+    }
+}
+
+struct Ran {
+    counters: Counters,
+    events: Vec<Event>,
+    commands: u32,
+    stops: u32,
+}
+
+fn run(config: Config, gap: (u64, u64), ticks: u32) -> Ran {
+    let rows = recording();
+    let mut storage = Box::new(Storage158::new());
+    let mut out = vec![0.0f32; JOINTS * ticks as usize];
+    let mut devices = Devices {
+        clock: ManualClock::new(),
+        sensor: Gap {
+            inner: sensor(&rows),
+            from: gap.0,
+            to: gap.1,
+        },
+        actuator: RecordingActuator::<JOINTS>::new(&mut out),
+        log: RecordingLog::<64>::new(),
+    };
+    let mut fw: Firmware<N, E, M> = Firmware::boot(MODEL, &mut storage, config, &mut devices);
+    fw.run(&mut devices, ticks);
+    Ran {
+        counters: *fw.counters(),
+        events: devices.log.events().to_vec(),
+        commands: devices.actuator.commands(),
+        stops: devices.actuator.stops(),
+    }
+}
+
+/// Tick k takes the sample received at (k + ½)/rate: the gap covers samples 60 ..= 259.
+const GAP: (u64, u64) = (60 * 8_333 + 4_000, 260 * 8_333);
+
+fn silent_events(events: &[Event]) -> Vec<(u32, u32)> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::SensorSilent { tick, ticks } => Some((*tick, *ticks)),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_silent_sensor_is_reported_once_and_by_default_the_robot_plays_on() {
+    // It had gone unnoticed: 200 predict-only ticks, no event, no stop.
+    let ticks = recording_len() as u32;
+    let ran = run(Config::default(), GAP, ticks);
+    assert_eq!(ran.counters.missing, 200, "{:?}", ran.counters);
+    // Tick 60 is the first without a sample; the 120th in a row is tick 179.
+    assert_eq!(silent_events(&ran.events), vec![(179, 120)]);
+    assert_eq!((ran.commands, ran.stops), (ticks, 0));
+    // Off: no event at all.
+    let off = Config {
+        silence_ticks: 0,
+        ..Config::default()
+    };
+    assert!(silent_events(&run(off, GAP, ticks).events).is_empty());
+}
+
+#[test]
+fn with_hold_when_silent_the_robot_stops_until_samples_come_again() {
+    let ticks = recording_len() as u32;
+    let hold = Config {
+        hold_when_silent: true,
+        ..Config::default()
+    };
+    let ran = run(hold, GAP, ticks);
+    assert_eq!(silent_events(&ran.events), vec![(179, 120)]);
+    // Ticks 179 ..= 259 send nothing; the actuator is stopped once; tick 260 commands again.
+    assert_eq!(ran.counters.held, 81, "{:?}", ran.counters);
+    assert_eq!((ran.commands, ran.stops), (ticks - 81, 1));
+    assert_eq!(ran.counters.commands, ticks - 81);
+    // A second silence (the recording's 300 samples are over) is reported again.
+    let twice = run(hold, GAP, ticks + 130);
+    assert_eq!(silent_events(&twice.events), vec![(179, 120), (419, 120)]);
+    assert_eq!(twice.stops, 2);
+}
+
+#[test]
+fn max_polls_of_zero_is_taken_as_one_not_as_a_disconnected_sensor() {
+    // 0 had polled nothing: every tick missing, without a word.
+    let zero = Config {
+        max_polls: 0,
+        silence_ticks: 0,
+        ..Config::default()
+    };
+    let ran = run(zero, (0, 0), 100);
+    assert_eq!((ran.counters.missing, ran.counters.updates), (0, 100));
+}
