@@ -430,12 +430,18 @@ def counting_hook(step, tick, ticks):
         _, n, in_step, in_tick = entry
         total += n
         if tick.follow(uc, addr, size, n, in_tick):
-            if not step.entries and not step.state:
+            work = sum(step.entries[marks[0]:])
+            if step.spans and not step.entries and not step.state and not before:
                 before.append(tick.entries.pop())
             else:
-                tick.entries[-1] += sum(before)
-                before.clear()
-                step.per_tick.append(sum(step.entries[marks[0]:]))
+                if before:
+                    # The held-back first entry: part of this one when this one has the first
+                    # step; an entry of its own when no tick steps (the safe state).
+                    if work:
+                        tick.entries[-1] += before.pop()
+                    else:
+                        tick.entries.insert(len(tick.entries) - 1, before.pop())
+                step.per_tick.append(work)
                 marks[0] = len(step.entries)
                 if len(tick.entries) == ticks:
                     uc.emu_stop()

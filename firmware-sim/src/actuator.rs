@@ -12,7 +12,8 @@ use tandem_core::Estimate;
 ///   of each, always finite. It must not block past the tick (queue the command to the drives).
 /// - [`Actuator::stop`] brings every joint to a controlled stop and holds it there until the next
 ///   command. The loop calls it when it has no safe command to send (a model refused at boot, a
-///   non-finite estimate); it may be called more than once.
+///   non-finite estimate, a silent sensor with [`crate::Config::hold_when_silent`]); it may be
+///   called more than once.
 pub trait Actuator {
     /// Joints driven.
     const JOINTS: usize;

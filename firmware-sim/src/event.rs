@@ -48,13 +48,13 @@ pub enum Event {
         /// Tick concerned.
         tick: u32,
     },
-    /// The sensor gave no usable sample for [`crate::Config::silence_ticks`] ticks in a row:
+    /// The sensor gave no usable sample for [`crate::Config::silence_ticks`] tick periods:
     /// once per such stretch. The filter predicts on; with [`crate::Config::hold_when_silent`]
     /// the actuator was stopped too, until a usable sample comes again.
     SensorSilent {
         /// Tick that completed the stretch.
         tick: u32,
-        /// Ticks in the stretch so far.
+        /// Ticks without a usable sample in the stretch so far.
         ticks: u32,
     },
 }

@@ -13,11 +13,13 @@ pub struct Config {
     /// Most samples taken from the sensor in one tick: a guard against a sensor that never
     /// runs dry. Samples beyond it wait for the next tick. 0 is taken as 1.
     pub max_polls: u16,
-    /// Ticks in a row without a usable sample (none, or one with a NaN or an infinity) after
-    /// which the sensor counts as silent: [`Event::SensorSilent`] once per such stretch. 0
-    /// never. Through a short gap (an occlusion) the filter predicts the partner on, as the
-    /// paper's does; a sensor that has died would otherwise go unnoticed while the robot plays
-    /// the rest of the motion.
+    /// How long, in tick periods, the sensor may give no usable sample (none, or one with a
+    /// NaN or an infinity) before it counts as silent: [`Event::SensorSilent`] once per such
+    /// stretch. 0 never. Measured on the clock from the tick that took the last usable sample,
+    /// so the ticks a stall of the loop catches up back to back do not count as silence.
+    /// Through a short gap (an occlusion) the filter predicts the partner on, as the paper's
+    /// does; a sensor that has died would otherwise go unnoticed while the robot plays the rest
+    /// of the motion.
     pub silence_ticks: u32,
     /// Whether a silent sensor also stops the robot: [`Actuator::stop`] once, then no command
     /// (each tick counted in [`Counters::held`]) until a usable sample comes again. The filter
@@ -37,8 +39,8 @@ impl Config {
 
     /// Offset of tick `k`'s deadline from boot (µs): tick k is due (k + 1)/rate after boot.
     /// Computed from k, not summed, so an inexact period (8333⅓ µs at 120 Hz) does not drift.
-    /// (k + 1)·10⁶ stops at `u64::MAX`, which takes 4.9 million years at 120 Hz (213 days at
-    /// 1 MHz, a rate no step keeps up with).
+    /// (k + 1)·10⁶ stops at `u64::MAX`, which takes 4,870 years at 120 Hz (213 days at 1 MHz,
+    /// a rate no step keeps up with).
     pub fn deadline_us(&self, k: u64) -> u64 {
         k.saturating_add(1).saturating_mul(1_000_000) / u64::from(self.rate_hz.max(1))
     }
@@ -140,6 +142,10 @@ pub struct Firmware<'s, const N: usize, const E: usize, const M: usize, const Q:
     tick: u64,
     /// Ticks in a row without a usable sample.
     silent_for: u32,
+    /// When the last tick with a usable sample ran (boot before the first).
+    heard_us: u64,
+    /// Whether the current silence has been reported.
+    silence_reported: bool,
 }
 
 /// `n` + 1, stopping at `u32::MAX`.
@@ -184,6 +190,8 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             boot_us,
             tick: 0,
             silent_for: 0,
+            heard_us: boot_us,
+            silence_reported: false,
         }
     }
 
@@ -258,14 +266,13 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
                 filter.estimate(Status::Missing, 0.0)
             }
         };
-        self.silent_for = if usable {
-            0
+        if usable {
+            (self.silent_for, self.heard_us, self.silence_reported) = (0, now, false);
         } else {
-            self.silent_for.saturating_add(1)
-        };
-        let limit = self.config.silence_ticks;
-        if limit > 0 && self.silent_for >= limit && self.silent(k, devices) {
-            return None;
+            self.silent_for = self.silent_for.saturating_add(1);
+            if self.config.silence_ticks > 0 && self.silent(k, now, devices) {
+                return None;
+            }
         }
         let counters = &mut self.counters;
         let fused = &output.fused;
@@ -286,18 +293,26 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         }
     }
 
-    /// A tick of a silent sensor ([`Config::silence_ticks`] reached): the event on the first,
-    /// and with [`Config::hold_when_silent`] the stop on the first and the count of every one;
-    /// whether to send no command. Out of line: the tick's own code stays as it was.
+    /// A tick without a usable sample at `now`: once [`Config::silence_ticks`] periods have
+    /// passed since the last usable one, the event (once a stretch) and, with
+    /// [`Config::hold_when_silent`], the stop (once) and the count of every tick held. Whether
+    /// to send no command.
     #[cold]
     #[inline(never)]
     fn silent<C, S, A: Actuator, L: LogSink>(
         &mut self,
         tick: u32,
+        now: u64,
         devices: &mut Devices<C, S, A, L>,
     ) -> bool {
-        let first = self.silent_for == self.config.silence_ticks;
+        let limit = u64::from(self.config.silence_ticks);
+        let period_us = self.config.deadline_us(limit.saturating_sub(1));
+        if now.saturating_sub(self.heard_us) < period_us {
+            return false;
+        }
+        let first = !self.silence_reported;
         if first {
+            self.silence_reported = true;
             devices.log.event(&Event::SensorSilent {
                 tick,
                 ticks: self.silent_for,

@@ -6,8 +6,8 @@ mod common;
 use common::*;
 use tandem_core::PHASE;
 use tandem_firmware_sim::{
-    replay::{Impairments, ManualClock, ReplaySensor, Rows},
-    Clock, Event,
+    replay::{Impairments, ReplaySensor, Rows},
+    Event,
 };
 
 /// Every sample that entered the queue is accounted for exactly once, and every tick either
@@ -169,33 +169,12 @@ fn a_non_finite_sample_is_counted_and_leaves_the_state_as_a_missing_one_would() 
     assert_balanced(&nan);
 }
 
-/// A clock that overshoots one deadline by two periods (a tick that ran long).
-struct Stall {
-    inner: ManualClock,
-    calls: u32,
-}
-
-impl Clock for Stall {
-    fn now_us(&mut self) -> u64 {
-        self.inner.now_us()
-    }
-    fn wait_until(&mut self, deadline_us: u64) {
-        self.inner.wait_until(deadline_us);
-        self.calls += 1;
-        if self.calls == 20 {
-            self.inner.advance(2 * 8_334);
-        }
-    }
-}
-
 #[test]
 fn a_late_tick_is_counted_and_the_loop_catches_up() {
     let rows = recording();
     let ticks = recording_len() as u32;
-    let clock = Stall {
-        inner: ManualClock::new(),
-        calls: 0,
-    };
+    // Overshooting one deadline by two periods: a tick that ran long.
+    let clock = Stall::after(20, 2 * 8_334);
     let mut storage = Box::new(Storage158::new());
     let run = replay_on(MODEL, &mut storage, clock, sensor(&rows), ticks);
     assert_commands_every_tick(&run, ticks);

@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use tandem_firmware_sim::{
-    replay::{ManualClock, RecordingActuator, RecordingLog, ReplaySensor},
+    replay::{RecordingActuator, RecordingLog, ReplaySensor},
     Config, Counters, Devices, Event, Firmware, Sample, Sensor,
 };
 
@@ -36,18 +36,22 @@ struct Ran {
 }
 
 fn run(config: Config, gap: (u64, u64), ticks: u32) -> Ran {
+    run_on(Stall::after(0, 0), config, gap, ticks)
+}
+
+fn run_on(clock: Stall, config: Config, gap: (u64, u64), ticks: u32) -> Ran {
     let rows = recording();
     let mut storage = Box::new(Storage158::new());
     let mut out = vec![0.0f32; JOINTS * ticks as usize];
     let mut devices = Devices {
-        clock: ManualClock::new(),
+        clock,
         sensor: Gap {
             inner: sensor(&rows),
             from: gap.0,
             to: gap.1,
         },
         actuator: RecordingActuator::<JOINTS>::new(&mut out),
-        log: RecordingLog::<64>::new(),
+        log: RecordingLog::<1024>::new(),
     };
     let mut fw: Firmware<N, E, M> = Firmware::boot(MODEL, &mut storage, config, &mut devices);
     fw.run(&mut devices, ticks);
@@ -118,4 +122,24 @@ fn max_polls_of_zero_is_taken_as_one_not_as_a_disconnected_sensor() {
     };
     let ran = run(zero, (0, 0), 100);
     assert_eq!((ran.counters.missing, ran.counters.updates), (0, 100));
+}
+
+#[test]
+fn the_ticks_a_stall_catches_up_are_not_silence() {
+    // A 2 s stall at tick 100: the 240 ticks it passed over run back to back, most without a
+    // new sample, but no time passes between them. Counted in ticks, that had read as a silent
+    // sensor (and, held, stopped the robot).
+    let hold = Config {
+        hold_when_silent: true,
+        ..Config::default()
+    };
+    let ran = run_on(
+        Stall::after(100, 2_000_000),
+        hold,
+        (0, 0),
+        recording_len() as u32,
+    );
+    assert!(ran.counters.late > 200, "{:?}", ran.counters);
+    assert!(silent_events(&ran.events).is_empty(), "{:?}", ran.events);
+    assert_eq!((ran.counters.held, ran.stops), (0, 0));
 }

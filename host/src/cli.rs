@@ -261,7 +261,8 @@ fn read_input(input: &Path, model: &Path, meta: &Metadata, observed: &[String]) 
     read_demo(input, npy, Cells::MayBeEmpty, observed)
 }
 
-/// The forecast of every non-observed space from `phase` to 1 over `count` samples, as CSV.
+/// The forecast of every non-observed space from `phase` to 1 over `count` samples (one at
+/// least; a single one at `phase`: [`infer::remaining_phases`]), as CSV.
 fn forecast_csv<T: Real>(
     filter: &HostFilter<T>,
     meta: &Metadata,

@@ -45,7 +45,7 @@ enum Command {
         /// Model file.
         #[arg(long)]
         model: PathBuf,
-        /// Demo file (CSV or .npy); empty cells are missing values.
+        /// Demo file (CSV or .npy); empty cells (NaN in a .npy) are missing values.
         #[arg(long)]
         input: PathBuf,
         /// Output CSV (default: standard output).
@@ -53,7 +53,9 @@ enum Command {
         out: Option<PathBuf>,
         /// Also write the forecast of the rest of the trajectory at this sample (0-based) to
         /// the --out file with its extension replaced by `.forecast.csv` (`--out pred.csv gives
-        /// pred.forecast.csv`), or to standard output after the outputs.
+        /// pred.forecast.csv`), or to standard output after the outputs: one row per sample
+        /// left (one at least), on phases spaced evenly from the estimate to 1 as numpy's
+        /// linspace spaces them (a single row at the estimate itself).
         #[arg(long)]
         forecast: Option<usize>,
     },

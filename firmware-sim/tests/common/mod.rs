@@ -115,3 +115,37 @@ pub fn replay(model: &[u8], sensor: ReplaySensor<'_, M>, ticks: u32) -> Run {
 pub fn sensor(rows: &[f32]) -> ReplaySensor<'_, M> {
     ReplaySensor::new(Rows::Values(rows), RATE_HZ)
 }
+
+/// A [`ManualClock`] that stalls `us` once, after its `at`-th wait (none for 0): a tick that
+/// ran long (a flash write, a debugger), while the sensor went on receiving.
+#[derive(Clone, Copy, Debug)]
+pub struct Stall {
+    inner: ManualClock,
+    waits: u32,
+    at: u32,
+    us: u64,
+}
+
+impl Stall {
+    pub fn after(at: u32, us: u64) -> Self {
+        Self {
+            inner: ManualClock::new(),
+            waits: 0,
+            at,
+            us,
+        }
+    }
+}
+
+impl Clock for Stall {
+    fn now_us(&mut self) -> u64 {
+        self.inner.now_us()
+    }
+    fn wait_until(&mut self, deadline_us: u64) {
+        self.inner.wait_until(deadline_us);
+        self.waits += 1;
+        if self.waits == self.at {
+            self.inner.advance(self.us);
+        }
+    }
+}
