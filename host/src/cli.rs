@@ -213,6 +213,8 @@ fn infer_in<T: Real>(
         )],
         (None, None) => Vec::new(),
     };
+    let mut warnings = warnings;
+    warnings.extend(refused_warning(input, &steps, from, &observed));
     let task_cols = meta.columns_of(&layout, Role::Task);
     let joint_cols = meta.columns_of(&layout, Role::Joint);
     let mut buf = Vec::new();
@@ -235,6 +237,56 @@ fn infer_in<T: Real>(
         }
     }
     Ok(warnings)
+}
+
+/// `tandem infer`'s word on the samples whose update the filter refused (collapsed, rejected,
+/// overflow), if any: how many of each and why, and from which sample on. They are predicted
+/// over as missing ones, so the outputs still stand, but a run of them is a model that has
+/// stopped listening.
+fn refused_warning<T: Real>(
+    input: &Path,
+    steps: &[infer::Step<T>],
+    at: impl Fn(usize) -> String,
+    observed: &[String],
+) -> Option<String> {
+    let refused: Vec<(usize, String)> = steps
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| matches!(s.status, infer::SampleStatus::Refused(_)))
+        .map(|(k, s)| (k, s.status.label()))
+        .collect();
+    let &(first, _) = refused.first()?;
+    let why = [
+        (
+            "collapsed",
+            "every member predicted the same observation, so the ensemble has no spread left",
+        ),
+        (
+            "rejected",
+            "the innovation covariance was not positive definite",
+        ),
+        (
+            "overflow",
+            "the update would have taken the state beyond the model's range",
+        ),
+    ]
+    .iter()
+    .filter_map(|(label, why)| {
+        let n = refused.iter().filter(|(_, l)| l == label).count();
+        (n > 0).then(|| format!("{n} {label}: {why}"))
+    })
+    .collect::<Vec<_>>()
+    .join("; ");
+    Some(format!(
+        "{}: the filter refused the update of {} of {} ({why}), from {} on, and predicted \
+         over them as over missing ones: are the input's units or columns those of the \
+         training demos ({})? (mm for m, degrees for radians, another marker)",
+        input.display(),
+        refused.len(),
+        count(steps.len(), "sample"),
+        at(first),
+        observed.join(", ")
+    ))
 }
 
 /// Where `tandem infer --out OUT --forecast K` writes the forecast: OUT with its extension

@@ -1083,3 +1083,34 @@ fn the_library_train_refuses_a_demo_as_its_output_as_the_command_does() {
         .to_string();
     assert!(e.contains("no/m.tdm"), "{e}");
 }
+
+#[test]
+fn infer_warns_when_updates_are_refused_naming_the_reason_and_the_first_row() {
+    // Input in µm against a model in m: the filter refused most updates (its ensemble
+    // collapsed), with exit 0 and not a word on stderr.
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 40));
+    let micrometres: Vec<(f64, f64)> = reaches(1, 40)[0]
+        .iter()
+        .map(|(x, y)| (x * 1e6, y * 1e6))
+        .collect();
+    write_xy(&dir.path().join("um.csv"), &micrometres);
+    let out = infer_xy(dir.path(), "um.csv", &[]);
+    assert_eq!(out.status.code(), Some(0));
+    let counts = status_counts(&stdout(&out));
+    let refused: usize = ["collapsed", "rejected", "overflow"]
+        .iter()
+        .filter_map(|s| counts.get(*s))
+        .sum();
+    assert!(refused > 0, "{counts:?}");
+    let err = stderr(&out);
+    for needle in [
+        "um.csv",
+        &format!("refused the update of {refused} of 40 samples"),
+        "collapsed",
+        "from row",
+        "units",
+    ] {
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+    }
+}
