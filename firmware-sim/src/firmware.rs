@@ -219,7 +219,9 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         let k = u32::try_from(at).unwrap_or(u32::MAX);
         bump(&mut self.counters.ticks);
         let deadline = self.boot_us.saturating_add(self.config.deadline_us(at));
-        let next = (self.boot_us).saturating_add(self.config.deadline_us(at.saturating_add(1)));
+        let next = self
+            .boot_us
+            .saturating_add(self.config.deadline_us(at.saturating_add(1)));
         devices.clock.wait_until(deadline);
         let now = devices.clock.now_us();
         if now >= next {

@@ -182,7 +182,7 @@ fn infer_in<T: Real>(
         ),
         None => "Set `[filter] gate` (e.g. 100) to reject such samples".to_string(),
     };
-    let warnings = match (
+    let mut warnings = match (
         infer::implausible_nis(&steps, &rows),
         glitches.split_first(),
     ) {
@@ -213,7 +213,6 @@ fn infer_in<T: Real>(
         )],
         (None, None) => Vec::new(),
     };
-    let mut warnings = warnings;
     warnings.extend(refused_warning(input, &steps, from, &observed));
     let task_cols = meta.columns_of(&layout, Role::Task);
     let joint_cols = meta.columns_of(&layout, Role::Joint);
@@ -249,32 +248,31 @@ fn refused_warning<T: Real>(
     at: impl Fn(usize) -> String,
     observed: &[String],
 ) -> Option<String> {
-    let refused: Vec<(usize, String)> = steps
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| matches!(s.status, infer::SampleStatus::Refused(_)))
-        .map(|(k, s)| (k, s.status.label()))
-        .collect();
-    let &(first, _) = refused.first()?;
+    use tandem_core::Error as Refusal;
+    let refused = |s: &&infer::Step<T>| matches!(s.status, infer::SampleStatus::Refused(_));
+    let first = steps.iter().position(|s| refused(&s))?;
+    // Each refusal in the words of the `status` column (`SampleStatus::label`), and why.
     let why = [
         (
-            "collapsed",
+            Refusal::Collapsed,
             "every member predicted the same observation, so the ensemble has no spread left",
         ),
         (
-            "rejected",
+            Refusal::NotPositiveDefinite,
             "the innovation covariance was not positive definite",
         ),
         (
-            "overflow",
+            Refusal::Overflow,
             "the update would have taken the state beyond the model's range",
         ),
     ]
-    .iter()
-    .filter_map(|(label, why)| {
-        let n = refused.iter().filter(|(_, l)| l == label).count();
+    .map(|(error, why)| {
+        let label = infer::SampleStatus::Refused(error).label();
+        let n = steps.iter().filter(|s| s.status.label() == label).count();
         (n > 0).then(|| format!("{n} {label}: {why}"))
     })
+    .into_iter()
+    .flatten()
     .collect::<Vec<_>>()
     .join("; ");
     Some(format!(
@@ -282,7 +280,7 @@ fn refused_warning<T: Real>(
          over them as over missing ones: are the input's units or columns those of the \
          training demos ({})? (mm for m, degrees for radians, another marker)",
         input.display(),
-        refused.len(),
+        steps.iter().filter(refused).count(),
         count(steps.len(), "sample"),
         at(first),
         observed.join(", ")

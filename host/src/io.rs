@@ -152,9 +152,9 @@ fn has_extension(path: &Path, ext: &str) -> bool {
 
 /// Reads one demo file (`.npy` by extension, in any case, its columns named by `npy`; CSV
 /// otherwise), keeping only the columns `wanted`, in the file's order. With
-/// [`Cells::MayBeEmpty`] an empty CSV cell or a NaN in a `.npy` is a missing value (NaN). The cells of other columns are not read (a log's
-/// timestamps or notes may be text), but every row must still have as many cells as the
-/// header.
+/// [`Cells::MayBeEmpty`] an empty CSV cell or a NaN in a `.npy` is a missing value (NaN). The
+/// cells of other columns are not read (a log's timestamps or notes may be text), but every row
+/// must still have as many cells as the header.
 ///
 /// # Errors
 /// [`Error::Io`], [`Error::Csv`] (ragged rows, no header, a column named twice),

@@ -92,10 +92,7 @@ fn map(
         "task means and variances"
     );
     let dofs = q0.len();
-    let task = |v: &[f64]| {
-        assert_eq!(v.len(), rows, "task sample length");
-        DVector::from_column_slice(v)
-    };
+    let check = |v: &[f64]| assert_eq!(v.len(), rows, "task sample length");
     let mut q = DVector::from_column_slice(q0);
     let mut sigma = DMatrix::zeros(dofs, dofs);
     let mut out = Vec::with_capacity(task_means.len());
@@ -114,10 +111,11 @@ fn map(
         match pseudo_inverse(&full.rows(0, rows).into_owned()) {
             Some(pinv) => {
                 // eq. 3
-                let (from, to) = (task(&task_means[t - 1]), task(&task_means[t]));
-                q += &pinv * difference(from.as_slice(), to.as_slice());
+                let (from, to, var) = (&task_means[t - 1], &task_means[t], &task_vars[t - 1]);
+                [from, to, var].into_iter().for_each(|v| check(v));
+                q += &pinv * difference(from, to);
                 // eq. 4
-                let var = DMatrix::from_diagonal(&task(&task_vars[t - 1]));
+                let var = DMatrix::from_diagonal(&DVector::from_column_slice(var));
                 sigma += &pinv * var * pinv.transpose();
             }
             None => {
