@@ -52,6 +52,7 @@
 //!     gate: None,
 //!     fusion: Fusion::Diagonal,
 //!     seed: 1,
+//!     rate_millihertz: Some(100_000), // demos at 100 Hz
 //! };
 //! let buffers = (ensemble, vec![0.0; e], vec![0.0; n]);
 //! let mut filter: Filter<f64, _, Pcg32> = Filter::new(params, buffers).unwrap();

@@ -5,10 +5,12 @@ use rand_core::{RngCore, SeedableRng};
 
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TNDM";
-/// The format version this build writes. Version 2 stores each space's weights function after
-/// function (the in-memory layout, [`crate::Layout`]); version 1 stored them dof after dof and
-/// is still read, its weights put in the new order as they are decoded.
-pub const VERSION: u16 = 2;
+/// The format version this build writes. Version 3 adds the demos' rate after the body's other
+/// fields ([`Params::rate_millihertz`]); version 2 files are read without it. Version 2 stores
+/// each space's weights function after function (the in-memory layout, [`crate::Layout`]);
+/// version 1 stored them dof after dof and is still read, its weights put in the new order as
+/// they are decoded.
+pub const VERSION: u16 = 3;
 /// The oldest format version this build reads.
 pub const OLDEST_VERSION: u16 = 1;
 /// Bytes before the body.
@@ -120,8 +122,12 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
     let body = bytes
         .get(HEADER_LEN..HEADER_LEN + body_len)
         .ok_or(Error::Body)?;
-    let (params, rest): (Params<T>, &[u8]) =
+    let (mut params, mut rest): (Params<T>, &[u8]) =
         postcard::take_from_bytes(body).map_err(|_| Error::Body)?;
+    if header.version >= 3 {
+        (params.rate_millihertz, rest) =
+            postcard::take_from_bytes(rest).map_err(|_| Error::Body)?;
+    }
     if !rest.is_empty() {
         return Err(Error::Body);
     }
@@ -203,9 +209,7 @@ pub fn encoded_len_with_metadata<T: Real>(
     metadata_len: usize,
 ) -> Result<usize, Error> {
     let mut scratch = [0u8; MAX_BODY];
-    let body = postcard::to_slice(params, &mut scratch)
-        .map_err(|_| Error::Body)?
-        .len();
+    let body = write_body(params, &mut scratch)?;
     let values = usize::from(params.members) * params.layout.state_len();
     Ok(HEADER_LEN + body + values * T::BYTES + metadata_len + CRC_LEN)
 }
@@ -249,9 +253,7 @@ pub fn encode_with_metadata<T: Real>(
     let total = encoded_len_with_metadata(params, meta.len())?;
     let out = out.get_mut(..total).ok_or(Error::BufferTooSmall)?;
     let (header, rest) = out.split_at_mut(HEADER_LEN);
-    let body_len = postcard::to_slice(params, rest)
-        .map_err(|_| Error::Body)?
-        .len();
+    let body_len = write_body(params, rest)?;
     header.fill(0);
     let put = |h: &mut [u8], at: usize, v: u32| {
         if let Some(dst) = h.get_mut(at..at + 4) {
@@ -287,6 +289,21 @@ pub fn encode_with_metadata<T: Real>(
         dst.copy_from_slice(&crc.to_le_bytes());
     }
     Ok(total)
+}
+
+/// The body: `params` in postcard, then its rate (version 3). Returns its length, at most
+/// [`MAX_BODY`].
+fn write_body<T: Real>(params: &Params<T>, out: &mut [u8]) -> Result<usize, Error> {
+    let limit = out.len().min(MAX_BODY);
+    let out = out.get_mut(..limit).unwrap_or_default();
+    let fields = postcard::to_slice(params, out)
+        .map_err(|_| Error::Body)?
+        .len();
+    let rest = out.get_mut(fields..).unwrap_or_default();
+    let rate = postcard::to_slice(&params.rate_millihertz, rest)
+        .map_err(|_| Error::Body)?
+        .len();
+    Ok(fields + rate)
 }
 
 impl<T: Real, B: Buffers<T>, R: RngCore + SeedableRng> Filter<T, B, R> {

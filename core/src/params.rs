@@ -48,6 +48,12 @@ pub struct Params<T> {
     pub fusion: Fusion,
     /// Seed of the filter's random stream.
     pub seed: u64,
+    /// The rate of the training demos, in millihertz (120 Hz is 120 000), when known. The
+    /// phase velocity is per sample, so the filter must be stepped at this rate: the firmware
+    /// refuses a model trained at another rate than its loop's. `None` for a file that does
+    /// not say (format versions 1 and 2). Written after the body's other fields (FORMAT.md).
+    #[serde(skip)]
+    pub rate_millihertz: Option<u32>,
 }
 
 impl<T: Real> Params<T> {
@@ -73,6 +79,7 @@ impl<T: Real> Params<T> {
             gate: self.gate.map(c),
             fusion: self.fusion,
             seed: self.seed,
+            rate_millihertz: self.rate_millihertz,
         }
     }
 
@@ -81,8 +88,8 @@ impl<T: Real> Params<T> {
     /// # Errors
     /// [`Error::Layout`] for an invalid layout; [`Error::Dimension`] when R does not have one
     /// entry per observed dof; [`Error::Parameter`] for fewer than 2 members, a variance that is
-    /// not finite and positive, a negative or non-finite noise, a bad phase-velocity range or a
-    /// gate that is not positive.
+    /// not finite and positive, a negative or non-finite noise, a bad phase-velocity range, a
+    /// gate that is not positive, or a rate of 0 Hz.
     pub fn validate(&self) -> Result<(), Error> {
         self.layout.validate()?;
         let m = self.layout.observed_len();
@@ -103,7 +110,8 @@ impl<T: Real> Params<T> {
             && non_negative(self.phase_velocity_min)
             && self.phase_velocity_max.is_finite()
             && self.phase_velocity_max >= self.phase_velocity_min
-            && self.gate.is_none_or(positive);
+            && self.gate.is_none_or(positive)
+            && self.rate_millihertz != Some(0);
         if ok {
             Ok(())
         } else {

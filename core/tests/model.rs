@@ -84,6 +84,21 @@ fn put_u32(bytes: &mut [u8], at: usize, v: u32) {
     bytes[at..at + 4].copy_from_slice(&v.to_le_bytes());
 }
 
+/// A version-3 file as an older `version` wrote it: without the rate after the body's other
+/// fields (`rate_len` bytes), lengths and checksum to match.
+fn as_version(v3: &[u8], version: u16, rate_len: usize) -> Vec<u8> {
+    let header = read_header(v3).unwrap();
+    let body_end = HEADER_LEN + header.body_len as usize;
+    let mut old = [&v3[..body_end - rate_len], &v3[body_end..]].concat();
+    old[4..6].copy_from_slice(&version.to_le_bytes());
+    let total = old.len() as u32;
+    put_u32(&mut old, 8, total);
+    put_u32(&mut old, 12, !total);
+    put_u32(&mut old, 28, header.body_len - rate_len as u32);
+    reseal(&mut old);
+    old
+}
+
 fn round_trip<T: Real>() {
     let (params, ensemble) = small::<T>();
     for meta in [&b""[..], META] {
@@ -439,7 +454,9 @@ fn format_matches<T: Real>() {
     assert_eq!(r.scalar(w), c(params.gate.unwrap()));
     assert_eq!(r.varint(), 1, "Fusion::Full");
     assert_eq!(r.varint(), params.seed);
-    assert_eq!(r.at, body_len, "the body is exactly Params");
+    assert_eq!(r.byte(), 1, "the rate is Some");
+    assert_eq!(r.varint(), u64::from(params.rate_millihertz.unwrap()));
+    assert_eq!(r.at, body_len, "the body is exactly Params and the rate");
 
     // Ensemble, metadata, CRC.
     let data = 36 + body_len;
@@ -492,7 +509,7 @@ fn the_example_in_format_md_is_what_the_encoder_writes() {
     ];
     let mut out = vec![0u8; 256];
     let len = encode_with_metadata(&params, &ensemble, b"hi", &mut out).unwrap();
-    assert_eq!(len, 154);
+    assert_eq!(len, 158);
     assert_eq!(&out[..len], &documented[..]);
 }
 
@@ -515,13 +532,14 @@ fn version_1_files_load_with_their_weights_reordered() {
     let n = layout.state_len();
     assert_eq!(n, 2 + 4 + 6 + 2 + 4);
     let ensemble: Vec<f64> = (0..2 * n).map(|i| i as f64 * 0.01).collect();
-    let mut v2 = vec![0u8; 4096];
-    let len = encode(&params, &ensemble, &mut v2).unwrap();
-    v2.truncate(len);
+    let mut v3 = vec![0u8; 4096];
+    let len = encode(&params, &ensemble, &mut v3).unwrap();
+    v3.truncate(len);
+    // Some(120 000): 01, then c0 a9 07.
+    let v2 = as_version(&v3, 2, 4);
 
     // The same model as version 1 wrote it: each member's weights dof after dof.
-    let mut v1 = v2.clone();
-    v1[4..6].copy_from_slice(&1u16.to_le_bytes());
+    let mut v1 = as_version(&v3, 1, 4);
     let data = HEADER_LEN + read_header(&v2).unwrap().body_len as usize;
     let mut at = data;
     for x in ensemble.chunks_exact(n) {
@@ -543,10 +561,57 @@ fn version_1_files_load_with_their_weights_reordered() {
     );
     reseal(&mut v1);
 
+    // Neither older version says its rate.
+    let unrated = Params {
+        rate_millihertz: None,
+        ..params.clone()
+    };
     let mut decoded = vec![0.0f64; 2 * n];
-    assert_eq!(decode(&v1, &mut decoded).unwrap(), params);
+    assert_eq!(decode(&v1, &mut decoded).unwrap(), unrated);
     assert_eq!(bits(&decoded), bits(&ensemble));
     let mut decoded = vec![0.0f64; 2 * n];
-    decode(&v2, &mut decoded).unwrap();
+    assert_eq!(decode(&v2, &mut decoded).unwrap(), unrated);
     assert_eq!(bits(&decoded), bits(&ensemble));
+    let mut decoded = vec![0.0f64; 2 * n];
+    assert_eq!(decode(&v3, &mut decoded).unwrap(), params);
+    assert_eq!(bits(&decoded), bits(&ensemble));
+}
+
+/// Version 3 keeps the demos' rate, or that it is not known; a rate of 0 Hz is refused, and
+/// an older version's body with a rate after it is malformed.
+#[test]
+fn the_rate_is_kept_and_checked() {
+    let (params, ensemble) = small::<f32>();
+    let encoded = |rate| {
+        let p = Params {
+            rate_millihertz: rate,
+            ..params.clone()
+        };
+        let mut out = vec![0u8; encoded_len(&p).unwrap()];
+        encode(&p, &ensemble, &mut out).map(|len| out[..len].to_vec())
+    };
+    for rate in [None, Some(1), Some(29_970), Some(u32::MAX)] {
+        let bytes = encoded(rate).unwrap();
+        let mut decoded = vec![0.0f32; ensemble.len()];
+        assert_eq!(decode(&bytes, &mut decoded).unwrap().rate_millihertz, rate);
+    }
+    assert_eq!(encoded(Some(0)), Err(Error::Parameter));
+    // The same zero written by hand (00 → 01 00): refused at load.
+    let mut zero = encoded(None).unwrap();
+    let body_len = read_header(&zero).unwrap().body_len;
+    let body_end = HEADER_LEN + body_len as usize;
+    zero[body_end - 1] = 1;
+    zero.insert(body_end, 0);
+    let total = zero.len() as u32;
+    put_u32(&mut zero, 8, total);
+    put_u32(&mut zero, 12, !total);
+    put_u32(&mut zero, 28, body_len + 1);
+    reseal(&mut zero);
+    let mut decoded = vec![0.0f32; ensemble.len()];
+    assert_eq!(decode(&zero, &mut decoded), Err(Error::Parameter));
+    // A version-2 file does not have the rate: one after its body is left over.
+    let mut v2 = encoded(Some(120_000)).unwrap();
+    v2[4..6].copy_from_slice(&2u16.to_le_bytes());
+    reseal(&mut v2);
+    assert_eq!(decode(&v2, &mut decoded), Err(Error::Body));
 }

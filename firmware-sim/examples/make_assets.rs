@@ -45,6 +45,8 @@ const SENSOR_NOISE: f64 = 0.005;
 /// Ridge of the basis fits.
 const RIDGE: f64 = 1e-4;
 const SEED: u64 = 0x7461_6e64_656d; // "tandem"
+/// The recording's rate and the board loop's (`Config::DEFAULT`).
+const RATE_HZ: u32 = 120;
 
 /// (role, dofs, basis count, width), DESIGN.md §8 `ur5`.
 const SPACES: [(Role, u16, u16, f64); 3] = [
@@ -236,6 +238,8 @@ fn params(variance: &[f64], fusion: Fusion) -> Result<Params<f32>, Box<dyn Error
         gate: None,
         fusion,
         seed: SEED,
+        // The recording's rate: the firmware checks it against its loop's at boot.
+        rate_millihertz: Some(RATE_HZ * 1000),
     })
 }
 
@@ -366,7 +370,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut commands = vec![0.0f32; ticks * JOINTS];
     let mut devices = Devices {
         clock: ManualClock::new(),
-        sensor: ReplaySensor::<M>::new(Rows::Values(&rows), 120),
+        sensor: ReplaySensor::<M>::new(Rows::Values(&rows), RATE_HZ),
         actuator: RecordingActuator::<JOINTS>::new(&mut commands),
         log: (),
     };

@@ -19,6 +19,15 @@ pub enum Error {
         /// Joint dofs of the model.
         found: u16,
     },
+    /// The model was trained on demos at another rate than the loop's
+    /// ([`crate::Config::rate_hz`]), by more than 1 %. Its phase velocity is per sample: a
+    /// 100 Hz model stepped at 120 Hz would run its phase 20 % fast.
+    Rate {
+        /// The demos' rate, in millihertz ([`tandem_core::Params::rate_millihertz`]).
+        model_millihertz: u32,
+        /// The loop's rate.
+        loop_hz: u32,
+    },
 }
 
 impl Error {
@@ -37,6 +46,7 @@ impl Error {
     /// | `0x0111`, `0x0112`, `0x0113`, `0x0114` | dimension mismatch in N, E, M, scratch |
     /// | `0x01ff` | any other model error |
     /// | `0x0201` | joint count mismatch |
+    /// | `0x0202` | the model's rate is not the loop's |
     pub fn code(&self) -> u16 {
         use tandem_core::Error as Core;
         match *self {
@@ -59,6 +69,7 @@ impl Error {
                 _ => 0x01ff,
             },
             Self::Joints { .. } => 0x0201,
+            Self::Rate { .. } => 0x0202,
         }
     }
 }
@@ -77,6 +88,26 @@ impl fmt::Display for Error {
                 f,
                 "model has {found} joint dofs, the actuator drives {expected}"
             ),
+            Self::Rate {
+                model_millihertz,
+                loop_hz,
+            } => {
+                let (whole, milli) = (model_millihertz / 1000, model_millihertz % 1000);
+                write!(f, "model trained at {whole}")?;
+                if milli != 0 {
+                    // 29 970 → "29.97": the fraction without its trailing zeros.
+                    let (mut digits, mut width) = (milli, 3);
+                    while digits % 10 == 0 {
+                        digits /= 10;
+                        width -= 1;
+                    }
+                    write!(f, ".{digits:0width$}")?;
+                }
+                write!(
+                    f,
+                    " Hz, the loop runs at {loop_hz} Hz: the phase velocity is per sample"
+                )
+            }
         }
     }
 }
@@ -85,7 +116,7 @@ impl core::error::Error for Error {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             Self::Model(e) => Some(e),
-            Self::Joints { .. } => None,
+            Self::Joints { .. } | Self::Rate { .. } => None,
         }
     }
 }

@@ -8,7 +8,9 @@ use tandem_core::{Filter, Output, Status, Storage};
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Config {
     /// Control rate (Hz), 120 by default; 0 is taken as 1. The model's phase velocity is per
-    /// tick, so it must be the rate the demonstrations were recorded at.
+    /// tick, so it must be the rate the demonstrations were recorded at: a model that says its
+    /// rate ([`tandem_core::Params::rate_millihertz`]) and is more than 1 % off this one is
+    /// refused at boot ([`Error::Rate`]).
     pub rate_hz: u32,
     /// Most samples taken from the sensor in one tick: a guard against a sensor that never
     /// runs dry. Samples beyond it wait for the next tick. 0 is taken as 1.
@@ -170,7 +172,7 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         L: LogSink,
     {
         let boot_us = devices.clock.now_us();
-        let filter = start::<N, E, M>(model, storage, A::JOINTS);
+        let filter = start::<N, E, M>(model, storage, A::JOINTS, config.rate_hz);
         match &filter {
             Ok(f) => devices.log.event(&Event::Booted {
                 n: f.state_len() as u16,
@@ -392,6 +394,7 @@ fn start<'s, const N: usize, const E: usize, const M: usize>(
     model: &[u8],
     storage: &'s mut Storage<f32, N, E, M>,
     joints: usize,
+    rate_hz: u32,
 ) -> Result<BoardFilter<'s, N, E, M>, Error> {
     let filter: Filter<f32, _> = Filter::from_model(model, storage)?;
     let layout = filter.layout();
@@ -404,6 +407,17 @@ fn start<'s, const N: usize, const E: usize, const M: usize>(
             expected: joints.min(usize::from(u16::MAX)) as u16,
             found: found as u16,
         });
+    }
+    // The loop's rate as `Config::rate_hz` takes it (0 as 1), against the demos' within 1 %.
+    let loop_hz = rate_hz.max(1);
+    if let Some(trained) = filter.params().rate_millihertz {
+        let at = u64::from(loop_hz) * 1000;
+        if u64::from(trained).abs_diff(at) * 100 > at {
+            return Err(Error::Rate {
+                model_millihertz: trained,
+                loop_hz,
+            });
+        }
     }
     Ok(filter)
 }

@@ -127,3 +127,48 @@ fn the_same_storage_boots_again_after_a_refused_model() {
     let good = replay_on(MODEL, &mut storage, ManualClock::new(), sensor(), TICKS);
     assert_eq!((good.fault, good.counters.commands), (None, TICKS));
 }
+
+/// The `ur5` model with its training rate set to `millihertz` (none: a file that does not say).
+fn trained_at(millihertz: Option<u32>) -> Vec<u8> {
+    let mut ensemble = vec![0.0f32; N * E];
+    let mut params = model::decode::<f32>(MODEL, &mut ensemble).unwrap();
+    params.rate_millihertz = millihertz;
+    let mut bytes = vec![0u8; model::encoded_len(&params).unwrap()];
+    let len = model::encode(&params, &ensemble, &mut bytes).unwrap();
+    bytes.truncate(len);
+    bytes
+}
+
+/// The phase velocity is per sample: a model trained on 100 Hz demos, stepped at 120 Hz, would
+/// run its phase 20 % fast without a word. Refused at boot, naming both rates.
+#[test]
+fn a_model_trained_at_another_rate_is_refused() {
+    let run = replay(&trained_at(Some(100_000)), sensor(), TICKS);
+    let fault = Error::Rate {
+        model_millihertz: 100_000,
+        loop_hz: 120,
+    };
+    assert_eq!(run.fault, Some(fault));
+    assert_safe(&run, 0x0202);
+    assert_eq!(
+        fault.to_string(),
+        "model trained at 100 Hz, the loop runs at 120 Hz: the phase velocity is per sample"
+    );
+    let fraction = Error::Rate {
+        model_millihertz: 29_970,
+        loop_hz: 60,
+    };
+    assert!(fraction
+        .to_string()
+        .starts_with("model trained at 29.97 Hz,"));
+    // Within 1 % (119.5 or 121 Hz at 120), or a file that does not say its rate: taken.
+    for rate in [Some(120_000), Some(119_500), Some(121_000), None] {
+        let run = replay(&trained_at(rate), sensor(), TICKS);
+        assert_eq!(run.fault, None, "{rate:?}");
+        assert_eq!(run.counters.commands, TICKS, "{rate:?}");
+    }
+    for rate in [Some(118_000), Some(122_000), Some(240_000)] {
+        let run = replay(&trained_at(rate), sensor(), TICKS);
+        assert_eq!(run.code, 0x0202, "{rate:?}");
+    }
+}

@@ -371,13 +371,14 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         file.bytes.len()
     );
     let _ = writeln!(s, "sizes        N = {n}, E = {e}, M = {m}");
+    let rate = file.rate_hz;
     let _ = writeln!(
         s,
         "rate         {}",
-        meta.map_or("not stored (no metadata)".to_string(), |m| format!(
-            "{} Hz",
-            crate::error::compact(m.rate_hz)
-        ))
+        rate.map_or(
+            "not stored (a version 1 or 2 file without metadata)".to_string(),
+            |r| { format!("{} Hz", crate::error::compact(r)) }
+        )
     );
     if let Some(meta) = meta.filter(|m| !m.npy_columns.is_empty()) {
         let _ = writeln!(s, "npy columns  {}", meta.npy_columns.join(", "));
@@ -469,7 +470,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
             .joint()
             .and_then(|g| p.layout.spaces.get(g))
             .map(|s| usize::from(s.dofs)),
-        rate_hz: meta.map(|m| m.rate_hz),
+        rate_hz: rate,
         full_fusion: p.fusion == tandem_core::Fusion::Full,
     };
     match crate::board::verdict(&needs) {
@@ -812,7 +813,7 @@ pub fn bench(
     let (bytes, rate) = match (model, config) {
         (Some(path), _) => {
             let file = ModelFile::read(path)?;
-            let rate = file.metadata.as_ref().map_or(120.0, |m| m.rate_hz);
+            let rate = file.rate_hz.unwrap_or(120.0);
             (file.bytes, rate)
         }
         (None, Some(config)) => {

@@ -64,6 +64,11 @@ impl Replay {
 /// the f32 filter cannot hold. A model of another size than
 /// `ur5` boots to a fault code (in [`Replay::fault`]), not an error.
 pub fn replay(model_bytes: &[u8], config: &Config, demo: &Demo) -> Result<Replay> {
+    /// The firmware loop's whole-Hz rate nearest the config's (29.97 Hz runs at 30, within the
+    /// 1 % the boot check allows; a truncation to 29 would be refused).
+    fn loop_hz(rate_hz: f64) -> u32 {
+        rate_hz.round() as u32
+    }
     let s = streams(demo, config)?;
     let rows: Vec<f32> = s.observed.iter().flatten().map(|&v| v as f32).collect();
     let ticks = s.observed.len() as u32;
@@ -71,12 +76,12 @@ pub fn replay(model_bytes: &[u8], config: &Config, demo: &Demo) -> Result<Replay
     let mut storage = Box::new(Storage::<f32, UR5_N, UR5_E, UR5_M>::new());
     let mut devices = Devices {
         clock: ManualClock::new(),
-        sensor: ReplaySensor::<UR5_M>::new(Rows::Values(&rows), config.rate_hz as u32),
+        sensor: ReplaySensor::<UR5_M>::new(Rows::Values(&rows), loop_hz(config.rate_hz)),
         actuator: RecordingActuator::<UR5_JOINTS>::new(&mut out),
         log: RecordingLog::<16>::new(),
     };
     let loop_config = LoopConfig {
-        rate_hz: config.rate_hz as u32,
+        rate_hz: loop_hz(config.rate_hz),
         ..LoopConfig::default()
     };
     let mut firmware: Firmware<UR5_N, UR5_E, UR5_M> =

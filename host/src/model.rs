@@ -222,6 +222,9 @@ pub struct ModelFile {
     pub header: model::Header,
     /// The names, if the file has them.
     pub metadata: Option<Metadata>,
+    /// The demos' rate: the body's (format version 3, what the firmware checks at boot), else
+    /// the metadata's; `None` for a version 1 or 2 file without metadata.
+    pub rate_hz: Option<f64>,
 }
 
 impl ModelFile {
@@ -253,18 +256,26 @@ impl ModelFile {
                 message: e.to_string(),
             })?)
         };
-        let file = Self {
+        let mut file = Self {
             bytes,
             header,
             metadata,
+            rate_hz: None,
         };
         // Decode once in full so every error shows up here, not at the first step, names that
         // do not fit the layout included (every command pairs names with spaces and dofs).
-        if file.header.scalar == 8 {
-            file.check_names(file.filter::<f64>(path)?.layout(), path)?;
+        let rate = if file.header.scalar == 8 {
+            let filter = file.filter::<f64>(path)?;
+            file.check_names(filter.layout(), path)?;
+            filter.params().rate_millihertz
         } else {
-            file.check_names(file.filter::<f32>(path)?.layout(), path)?;
-        }
+            let filter = file.filter::<f32>(path)?;
+            file.check_names(filter.layout(), path)?;
+            filter.params().rate_millihertz
+        };
+        file.rate_hz = rate
+            .map(|r| f64::from(r) / 1000.0)
+            .or(file.metadata.as_ref().map(|m| m.rate_hz));
         Ok(file)
     }
 

@@ -544,6 +544,8 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
         gate: (config.filter.gate > 0.0).then_some(config.filter.gate),
         fusion: config.fusion(),
         seed: config.seed,
+        // Within the config's bounds (1 Hz ..= 1 MHz), so within u32 in millihertz.
+        rate_millihertz: Some((config.rate_hz * 1000.0).round() as u32),
     };
     check_noise(config, &params, &range)?;
     params

@@ -3,7 +3,7 @@
 //! table aligned to its longest name, and whether the shipped board image takes the model.
 
 use std::path::Path;
-use tandem_host::{board, cli, datasets, train, Config};
+use tandem_host::{board, cli, datasets, train, Config, Model};
 
 /// `configs/ur5.toml` with each `(from, to)` replaced, trained on 6 generated ur5 demos and
 /// saved in `dir`; `tandem inspect`'s text of the file.
@@ -11,10 +11,10 @@ fn inspect_ur5(dir: &Path, edits: &[(&str, &str)]) -> String {
     inspect_ur5_with(dir, edits, |_| {})
 }
 
-/// As [`inspect_ur5`], with `change` made to the trained model's config before it is saved (a
-/// value a config file may no longer give, as in a model file written before; training checks
-/// its config as parsing does).
-fn inspect_ur5_with(dir: &Path, edits: &[(&str, &str)], change: fn(&mut Config)) -> String {
+/// As [`inspect_ur5`], with `change` made to the trained model before it is saved (a value a
+/// config file may no longer give, as in a model file written before; training checks its
+/// config as parsing does).
+fn inspect_ur5_with(dir: &Path, edits: &[(&str, &str)], change: fn(&mut Model)) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut text = std::fs::read_to_string(root.join("configs/ur5.toml")).unwrap();
     for (from, to) in edits {
@@ -25,7 +25,7 @@ fn inspect_ur5_with(dir: &Path, edits: &[(&str, &str)], change: fn(&mut Config))
     let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 6).unwrap();
     let path = dir.join("m.tdm");
     let mut model = train::train(&data.train, &config).unwrap();
-    change(&mut model.config);
+    change(&mut model);
     model.save(&path).unwrap();
     cli::inspect(&path).unwrap()
 }
@@ -68,15 +68,19 @@ fn inspect_shows_the_stored_settings_and_that_the_ur5_model_fits_the_shipped_boa
 #[test]
 fn inspect_prints_a_huge_gate_or_rate_in_exponent_form_not_in_300_digits() {
     let dir = tempfile::tempdir().unwrap();
-    // An f64 model holds a gate of 1e300; a model file written before rate_hz was bounded may
-    // hold a rate of 1e300. Each printed all its digits.
+    // An f64 model holds a gate of 1e300; a model file written before rate_hz was bounded (in
+    // format version 2, whose body does not say the rate) may hold a rate of 1e300 in its
+    // metadata. Each printed all its digits.
     let text = inspect_ur5_with(
         dir.path(),
         &[
             ("scalar = \"f32\"", "scalar = \"f64\""),
             ("[lmo]", "[filter]\ngate = 1e300\n\n[lmo]"),
         ],
-        |c| c.rate_hz = 1e300,
+        |m| {
+            m.config.rate_hz = 1e300;
+            m.params.rate_millihertz = None;
+        },
     );
     assert_eq!(line(&text, "gate"), "gate         1e300");
     assert_eq!(line(&text, "rate"), "rate         1e300 Hz");
@@ -119,7 +123,7 @@ fn inspect_says_what_the_full_fusion_costs_on_the_board() {
         verdict.contains(
             "but with fusion = \"full\" a step takes about 440,682 instructions there (3.4 ms at \
              168 MHz and 1.3 cycles an instruction), over the 300,000 budget the image is held \
-             to (diagonal: 258,675), and 17 KiB of stack"
+             to (diagonal: 258,678), and 17 KiB of stack"
         ),
         "{verdict}"
     );

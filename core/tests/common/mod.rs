@@ -80,6 +80,7 @@ impl Settings {
             gate: self.gate.map(c),
             fusion: self.fusion,
             seed: self.seed,
+            rate_millihertz: Some(120_000),
         }
     }
 }
