@@ -12,7 +12,7 @@ use static_cell::ConstStaticCell;
 use tandem_core::{Estimate, Storage};
 use tandem_firmware_sim::{
     replay::{ManualClock, ReplaySensor, Rows},
-    Actuator, Config, Devices, Firmware,
+    Actuator, ActuatorError, Config, Devices, Firmware,
 };
 
 /// The `ur5` reference size (DESIGN.md §8).
@@ -68,7 +68,7 @@ static TANDEM_FAULT: AtomicU32 = AtomicU32::new(0);
 /// `tandem_firmware_sim::Counters::to_words` at the end of the replay.
 #[allow(unsafe_code)] // as above
 #[no_mangle]
-static TANDEM_COUNTERS: [AtomicU32; 12] = [const { AtomicU32::new(0) }; 12];
+static TANDEM_COUNTERS: [AtomicU32; 13] = [const { AtomicU32::new(0) }; 13];
 /// Bytes of stack ever used (from the top of RAM down to the lowest unpainted word).
 #[allow(unsafe_code)] // as above
 #[no_mangle]
@@ -82,12 +82,13 @@ struct OutputActuator {
 impl Actuator for OutputActuator {
     const JOINTS: usize = JOINTS;
 
-    fn command(&mut self, command: &Estimate<f32>) {
+    fn command(&mut self, command: &Estimate<f32>) -> Result<(), ActuatorError> {
         for (slot, v) in TANDEM_OUTPUT.iter().skip(self.written).zip(command.mean()) {
             slot.store(v.to_bits(), Ordering::Relaxed);
             self.written += 1;
         }
         TANDEM_OUTPUT_LEN.store(self.written as u32, Ordering::Relaxed);
+        Ok(())
     }
 
     fn stop(&mut self) {}

@@ -10,6 +10,10 @@ use tandem_core::Estimate;
 /// - [`Actuator::command`] gets the fused joint-space estimate (eq. 7) of one tick: `mean()` is
 ///   the position target per joint (radians), `var()` its variance (rad²), [`Actuator::JOINTS`]
 ///   of each, always finite. It must not block past the tick (queue the command to the drives).
+///   It returns an [`ActuatorError`] when the drives did not take the command (a bus error, a
+///   drive in fault): the loop counts it ([`crate::Counters::command_errors`]), reports the
+///   first of each stretch ([`crate::Event::CommandFailed`]), stops the robot after
+///   [`crate::Config::stop_after_refused_commands`] in a row, and commands again the next tick.
 /// - [`Actuator::stop`] brings every joint to a controlled stop and holds it there until the next
 ///   command. The loop calls it when it has no safe command to send (a model refused at boot, a
 ///   non-finite estimate, a silent sensor with [`crate::Config::hold_when_silent`]); it may be
@@ -18,7 +22,16 @@ pub trait Actuator {
     /// Joints driven.
     const JOINTS: usize;
     /// Sends one joint command.
-    fn command(&mut self, command: &Estimate<f32>);
+    ///
+    /// # Errors
+    /// An [`ActuatorError`] with a code of the driver's own when the drives did not take it.
+    fn command(&mut self, command: &Estimate<f32>) -> Result<(), ActuatorError>;
     /// Stops and holds every joint.
     fn stop(&mut self);
 }
+
+/// Why the drives did not take a command: a code of the actuator driver's own (a bus error, a
+/// drive's fault register), reported as is in [`crate::Event::CommandFailed`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ActuatorError(pub u16);

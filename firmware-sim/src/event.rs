@@ -48,6 +48,15 @@ pub enum Event {
         /// Tick concerned.
         tick: u32,
     },
+    /// The actuator did not take a command ([`crate::Actuator::command`] returned an error): the
+    /// first refusal of a stretch of them (each is counted in
+    /// [`crate::Counters::command_errors`]).
+    CommandFailed {
+        /// Tick concerned.
+        tick: u32,
+        /// The actuator's code ([`crate::ActuatorError`]).
+        code: u16,
+    },
     /// The sensor gave no usable sample for [`crate::Config::silence_ticks`] tick periods:
     /// once per such stretch. The filter predicts on; with [`crate::Config::hold_when_silent`]
     /// the actuator was stopped too, until a usable sample comes again.

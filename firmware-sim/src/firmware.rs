@@ -1,6 +1,6 @@
 //! The control loop: boot from a model file, then one fixed-rate tick after another.
 
-use crate::{Actuator, Clock, Error, Event, LogSink, SampleQueue, Sensor};
+use crate::{Actuator, ActuatorError, Clock, Error, Event, LogSink, SampleQueue, Sensor};
 use tandem_core::{Filter, Output, Status, Storage};
 
 /// The loop's settings.
@@ -27,16 +27,23 @@ pub struct Config {
     /// (each tick counted in [`Counters::held`]) until a usable sample comes again. The filter
     /// predicts on meanwhile.
     pub hold_when_silent: bool,
+    /// After how many commands in a row the actuator did not take ([`Actuator::command`]
+    /// returned an error) the robot is stopped ([`Actuator::stop`], once a stretch); 0 never.
+    /// The loop commands again every tick, so drives that take a command again are driven
+    /// again.
+    pub stop_after_refused_commands: u16,
 }
 
 impl Config {
     /// 120 Hz, at most 64 samples polled a tick; the sensor silent after 120 ticks (1 s at
-    /// 120 Hz) without a usable sample, reported and not held.
+    /// 120 Hz) without a usable sample, reported and not held; the robot stopped after 3
+    /// refused commands in a row (25 ms at 120 Hz).
     pub const DEFAULT: Self = Self {
         rate_hz: 120,
         max_polls: 64,
         silence_ticks: 120,
         hold_when_silent: false,
+        stop_after_refused_commands: 3,
     };
 
     /// Offset of tick `k`'s deadline from boot (µs): tick k is due (k + 1)/rate after boot.
@@ -100,11 +107,13 @@ pub struct Counters {
     pub held: u32,
     /// Ticks that started after the next one was due.
     pub late: u32,
+    /// Commands the actuator did not take ([`Event::CommandFailed`]); not in `commands`.
+    pub command_errors: u32,
 }
 
 impl Counters {
     /// The counters as words, in field order (for a status block an emulator or debugger reads).
-    pub fn to_words(&self) -> [u32; 12] {
+    pub fn to_words(&self) -> [u32; 13] {
         [
             self.ticks,
             self.commands,
@@ -118,6 +127,7 @@ impl Counters {
             self.missing,
             self.held,
             self.late,
+            self.command_errors,
         ]
     }
 }
@@ -148,6 +158,8 @@ pub struct Firmware<'s, const N: usize, const E: usize, const M: usize, const Q:
     heard_us: u64,
     /// Whether the current silence has been reported.
     silence_reported: bool,
+    /// Commands in a row the actuator did not take.
+    refused_for: u32,
 }
 
 /// `n` + 1, stopping at `u32::MAX`.
@@ -194,6 +206,7 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             silent_for: 0,
             heard_us: boot_us,
             silence_reported: false,
+            refused_for: 0,
         }
     }
 
@@ -286,9 +299,17 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             .chain(fused.var())
             .all(|v| v.is_finite())
         {
-            devices.actuator.command(fused);
-            bump(&mut counters.commands);
-            Some(output)
+            match devices.actuator.command(fused) {
+                Ok(()) => {
+                    bump(&mut counters.commands);
+                    self.refused_for = 0;
+                    Some(output)
+                }
+                Err(error) => {
+                    self.refused(k, error, devices);
+                    None
+                }
+            }
         } else {
             bump(&mut counters.held);
             devices.actuator.stop();
@@ -330,6 +351,29 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             devices.actuator.stop();
         }
         true
+    }
+
+    /// A command the actuator did not take: counted, the first of a stretch reported, and the
+    /// robot stopped once the stretch reaches [`Config::stop_after_refused_commands`].
+    #[cold]
+    #[inline(never)]
+    fn refused<C, S, A: Actuator, L: LogSink>(
+        &mut self,
+        tick: u32,
+        error: ActuatorError,
+        devices: &mut Devices<C, S, A, L>,
+    ) {
+        bump(&mut self.counters.command_errors);
+        bump(&mut self.refused_for);
+        if self.refused_for == 1 {
+            devices.log.event(&Event::CommandFailed {
+                tick,
+                code: error.0,
+            });
+        }
+        if u32::from(self.config.stop_after_refused_commands) == self.refused_for {
+            devices.actuator.stop();
+        }
     }
 
     /// Runs `ticks` ticks.
@@ -494,6 +538,7 @@ mod tests {
                 missing: near,
                 held: near,
                 late: near,
+                command_errors: near,
             };
             fw.run(devices, 4);
             let c = fw.counters();

@@ -19,11 +19,14 @@
 //!   would. (An update refused for overflow has drawn its perturbations before the check, so the
 //!   random stream has moved on: the ticks after it differ from those after a missing sample.)
 //!   A sensor silent for [`Config::silence_ticks`] ticks is reported ([`Event::SensorSilent`]);
-//!   with [`Config::hold_when_silent`] the robot also stops until samples come again. The
-//!   schedule is fixed at boot and a stall is caught up tick by tick ([`Firmware::tick`]).
-//!   A model that does not decode, or has other sizes than the firmware was built for, leaves it
-//!   in the safe state: [`Actuator::stop`] once, an [`Error`] with a numeric [`Error::code`],
-//!   and no command ever.
+//!   with [`Config::hold_when_silent`] the robot also stops until samples come again. A command
+//!   the actuator does not take ([`ActuatorError`]) is counted and reported
+//!   ([`Event::CommandFailed`]), and [`Config::stop_after_refused_commands`] in a row stop the
+//!   robot. The schedule is fixed at boot and a stall is caught up tick by tick
+//!   ([`Firmware::tick`]). A model that does not decode, has other sizes than the firmware was
+//!   built for, or was trained at another rate than [`Config::rate_hz`], leaves it in the safe
+//!   state: [`Actuator::stop`] once, an [`Error`] with a numeric [`Error::code`], and no command
+//!   ever.
 //! - **Logging:** events go to a [`LogSink`]; [`FmtLog`] formats them through `defmt` (feature
 //!   `defmt`, the board), `log` (feature `log`, the host) or nowhere. Nothing logs inside
 //!   tandem-core's step.
@@ -85,7 +88,9 @@
 //!
 //! ```
 //! use tandem_core::{Estimate, Storage};
-//! use tandem_firmware_sim::{Actuator, Clock, Config, Devices, Firmware, Sample, Sensor};
+//! use tandem_firmware_sim::{
+//!     Actuator, ActuatorError, Clock, Config, Devices, Firmware, Sample, Sensor,
+//! };
 //!
 //! /// A free-running µs counter (on a board: read the timer's count register).
 //! struct Timer {
@@ -130,9 +135,11 @@
 //! }
 //! impl Actuator for Drives {
 //!     const JOINTS: usize = 6;
-//!     fn command(&mut self, command: &Estimate<f32>) {
+//!     fn command(&mut self, command: &Estimate<f32>) -> Result<(), ActuatorError> {
+//!         // A driver would return its bus or drive error here: ActuatorError(code).
 //!         self.targets.copy_from_slice(command.mean());
 //!         self.holding = false;
+//!         Ok(())
 //!     }
 //!     fn stop(&mut self) {
 //!         self.holding = true;
@@ -182,7 +189,7 @@ mod queue;
 pub mod replay;
 mod sensor;
 
-pub use actuator::Actuator;
+pub use actuator::{Actuator, ActuatorError};
 pub use clock::Clock;
 pub use error::Error;
 pub use event::{Event, FmtLog, LogSink};

@@ -19,7 +19,7 @@ pub const RAM_BYTES: usize = 128 * 1024;
 /// The image's RAM besides the filter storage and the replay's record `TANDEM_OUTPUT`, roughly:
 /// stack and other statics, 37,816 B − 30,876 B as `board/size.sh` measured the shipped image
 /// (RAM without `TANDEM_OUTPUT`, with the stack's high-water mark).
-pub const OTHER_RAM_BYTES: usize = 6_988;
+pub const OTHER_RAM_BYTES: usize = 6_992;
 
 /// The largest filter step of the shipped image at the `ur5` size, in instructions, as
 /// `board/size.sh --deny-over-budget` measured it: diagonal fusion (the shipped assets) and
@@ -29,7 +29,7 @@ pub const OTHER_RAM_BYTES: usize = 6_988;
 /// against the emulated image in CI: `board/size.sh --check-figures diagonal|full` fails when
 /// one is more than 2 % off. CI checks the full-fusion figures on `make_assets --fusion full`'s
 /// synthetic model, whose largest step (440,377) is within 0.1 % of the trained model's.
-pub const STEP_INSTRUCTIONS: (usize, usize) = (258_678, 440_682);
+pub const STEP_INSTRUCTIONS: (usize, usize) = (258_685, 440_682);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;
 /// The stack high-water mark of the full fusion at the `ur5` size, bytes.

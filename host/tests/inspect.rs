@@ -123,7 +123,7 @@ fn inspect_says_what_the_full_fusion_costs_on_the_board() {
         verdict.contains(
             "but with fusion = \"full\" a step takes about 440,682 instructions there (3.4 ms at \
              168 MHz and 1.3 cycles an instruction), over the 300,000 budget the image is held \
-             to (diagonal: 258,678), and 17 KiB of stack"
+             to (diagonal: 258,685), and 17 KiB of stack"
         ),
         "{verdict}"
     );

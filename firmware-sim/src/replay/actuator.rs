@@ -1,6 +1,6 @@
 //! An actuator that writes the commands down.
 
-use crate::Actuator;
+use crate::{Actuator, ActuatorError};
 use tandem_core::Estimate;
 
 /// An [`Actuator`] of `J` joints that appends each command's means to a borrowed buffer, `J`
@@ -50,7 +50,9 @@ impl<'b, const J: usize> RecordingActuator<'b, J> {
 impl<const J: usize> Actuator for RecordingActuator<'_, J> {
     const JOINTS: usize = J;
 
-    fn command(&mut self, command: &Estimate<f32>) {
+    /// Takes every command; one that does not fit in the buffer is counted lost (a limit of
+    /// the record, not of the drives).
+    fn command(&mut self, command: &Estimate<f32>) -> Result<(), ActuatorError> {
         self.commands = self.commands.saturating_add(1);
         match self.out.get_mut(self.len..self.len + J) {
             Some(dst) if command.mean().len() == J => {
@@ -59,6 +61,7 @@ impl<const J: usize> Actuator for RecordingActuator<'_, J> {
             }
             _ => self.lost = self.lost.saturating_add(1),
         }
+        Ok(())
     }
 
     fn stop(&mut self) {
