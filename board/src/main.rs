@@ -105,8 +105,12 @@ fn main() -> ! {
         actuator: OutputActuator { written: 0 },
         log: (),
     };
-    let mut firmware: Firmware<N, E, M, Q> =
-        Firmware::boot(MODEL, storage, Config::default(), &mut devices);
+    // The loop at the recording's rate: the firmware refuses a model trained at another.
+    let config = Config {
+        rate_hz: RATE_HZ,
+        ..Config::DEFAULT
+    };
+    let mut firmware: Firmware<N, E, M, Q> = Firmware::boot(MODEL, storage, config, &mut devices);
     firmware.run(&mut devices, TICKS as u32);
     for (slot, v) in TANDEM_COUNTERS.iter().zip(firmware.counters().to_words()) {
         slot.store(v, Ordering::Relaxed);

@@ -68,6 +68,7 @@ fn small(
         gate,
         fusion,
         seed: 7,
+        rate_millihertz: Some(120_000),
     };
     Filter::new(params, (ensemble, vec![0.0; e * m], vec![0.0; m * n])).expect("valid filter")
 }

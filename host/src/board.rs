@@ -17,7 +17,7 @@ pub const RATE_HZ: f64 = 120.0;
 /// RAM of the board (`memory.x`: 128 KiB).
 pub const RAM_BYTES: usize = 128 * 1024;
 /// The image's RAM besides the filter storage and the replay's record `TANDEM_OUTPUT`, roughly:
-/// stack and other statics, 37,816 B − 30,876 B as `board/size.sh` measured the shipped image
+/// stack and other statics, 37,868 B − 30,876 B as `board/size.sh` measured the shipped image
 /// (RAM without `TANDEM_OUTPUT`, with the stack's high-water mark).
 pub const OTHER_RAM_BYTES: usize = 6_992;
 
@@ -141,21 +141,29 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         )),
         Some(_) => {}
     }
+    // The firmware boots a model within 1 % of its loop's rate (`firmware-sim`'s `Error::Rate`).
+    let off = |rate: f64| (rate - RATE_HZ).abs() * 100.0 > RATE_HZ;
     match needs.rate_hz {
-        // RATE_HZ is a u32 in board/src/main.rs: a rate of 29.97 Hz (or, in a file written
-        // before rate_hz was bounded, 1e300) cannot be built.
-        Some(rate) if rate != RATE_HZ && rate.fract() == 0.0 && (1.0..=1e6).contains(&rate) => {
-            changes.push(format!(
-                "trained at {rate} Hz: the image's loop steps the filter at {RATE_HZ} Hz; \
-                 rebuild board/ with RATE_HZ = {rate} in board/src/main.rs, or train on \
-                 {RATE_HZ} Hz demos"
-            ));
+        Some(rate) if off(rate) => {
+            // RATE_HZ is a u32 in board/src/main.rs: the nearest whole Hz, if the firmware
+            // takes the model at it (29.97 Hz at 30); not for a rate such as 1e300 (in a file
+            // written before rate_hz was bounded).
+            let whole = rate.round();
+            let shown = crate::error::compact(rate);
+            if (1.0..=1e6).contains(&whole) && (rate - whole).abs() * 100.0 <= whole {
+                changes.push(format!(
+                    "trained at {shown} Hz: the image's loop steps the filter at {RATE_HZ} Hz; \
+                     rebuild board/ with RATE_HZ = {whole} in board/src/main.rs, or train on \
+                     {RATE_HZ} Hz demos"
+                ));
+            } else {
+                changes.push(format!(
+                    "trained at {shown} Hz: the image's loop steps the filter at {RATE_HZ} Hz, \
+                     and its RATE_HZ (board/src/main.rs) is a whole number of Hz; train on demos \
+                     at such a rate"
+                ));
+            }
         }
-        Some(rate) if rate != RATE_HZ => changes.push(format!(
-            "trained at {} Hz: the image's loop steps the filter at {RATE_HZ} Hz, and its \
-             RATE_HZ (board/src/main.rs) is a whole number of Hz; train on demos at such a rate",
-            crate::error::compact(rate)
-        )),
         Some(_) | None => {}
     }
     // What the full fusion costs there, for a model that asks for it.

@@ -376,7 +376,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         s,
         "rate         {}",
         rate.map_or(
-            "not stored (a version 1 or 2 file without metadata)".to_string(),
+            "not stored (the file does not say it and has no metadata)".to_string(),
             |r| { format!("{} Hz", crate::error::compact(r)) }
         )
     );

@@ -223,7 +223,8 @@ pub struct ModelFile {
     /// The names, if the file has them.
     pub metadata: Option<Metadata>,
     /// The demos' rate: the body's (format version 3, what the firmware checks at boot), else
-    /// the metadata's; `None` for a version 1 or 2 file without metadata.
+    /// the metadata's; `None` when the file says neither (a version 1 or 2 file, or a rate of
+    /// `None`, without metadata).
     pub rate_hz: Option<f64>,
 }
 

@@ -105,6 +105,11 @@ fn inspect_prints_a_huge_gate_or_rate_in_exponent_form_not_in_300_digits() {
     let text = inspect_ur5(dir.path(), &[("rate_hz = 120", "rate_hz = 29.97")]);
     assert!(text.contains("- trained at 29.97 Hz: "), "{text}");
     assert!(!text.contains("RATE_HZ = 29.97"), "{text}");
+    // The nearest whole Hz is within the firmware's 1 %: offered.
+    assert!(
+        text.contains("rebuild board/ with RATE_HZ = 30 in board/src/main.rs"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -221,5 +226,28 @@ fn the_board_sizes_inspect_checks_against_are_the_board_images() {
     assert!(
         memory.contains(&format!("LENGTH = {}K", board::RAM_BYTES / 1024)),
         "{memory}"
+    );
+}
+
+/// The firmware boots a model within 1 % of its loop's rate: so does inspect's verdict (it had
+/// asked to rebuild the image with RATE_HZ = 121 for a 121 Hz model the 120 Hz image runs).
+#[test]
+fn inspect_takes_a_rate_within_the_firmwares_one_percent() {
+    let dir = tempfile::tempdir().unwrap();
+    for rate in ["119", "120.5", "121"] {
+        let text = inspect_ur5(
+            dir.path(),
+            &[("rate_hz = 120", &format!("rate_hz = {rate}"))],
+        );
+        let verdict = line(&text, "board image");
+        assert!(
+            verdict.contains("the shipped image takes this model as is"),
+            "{rate}: {text}"
+        );
+    }
+    let text = inspect_ur5(dir.path(), &[("rate_hz = 120", "rate_hz = 118")]);
+    assert!(
+        text.contains("- trained at 118 Hz: the image's loop steps the filter at 120 Hz; rebuild"),
+        "{text}"
     );
 }
