@@ -452,18 +452,23 @@ fn start<'s, const N: usize, const E: usize, const M: usize>(
             found: found as u16,
         });
     }
-    // The loop's rate as `Config::rate_hz` takes it (0 as 1), against the demos' within 1 %.
-    let loop_hz = rate_hz.max(1);
     if let Some(trained) = filter.params().rate_millihertz {
-        let at = u64::from(loop_hz) * 1000;
-        if u64::from(trained).abs_diff(at) * 100 > at {
+        if !rate_fits(trained, rate_hz) {
             return Err(Error::Rate {
                 model_millihertz: trained,
-                loop_hz,
+                loop_hz: rate_hz.max(1),
             });
         }
     }
     Ok(filter)
+}
+
+/// Whether a model trained on demos at `model_millihertz` runs in a loop at `loop_hz` (as
+/// [`Config::rate_hz`] takes it: 0 as 1): within 1 % of the loop's rate, what [`Firmware::boot`]
+/// requires ([`Error::Rate`]).
+pub fn rate_fits(model_millihertz: u32, loop_hz: u32) -> bool {
+    let at = u64::from(loop_hz.max(1)) * 1000;
+    u64::from(model_millihertz).abs_diff(at) * 100 <= at
 }
 
 #[cfg(test)]

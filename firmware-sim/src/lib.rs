@@ -193,6 +193,6 @@ pub use actuator::{Actuator, ActuatorError};
 pub use clock::Clock;
 pub use error::Error;
 pub use event::{Event, FmtLog, LogSink};
-pub use firmware::{BoardFilter, Config, Counters, Devices, Firmware};
+pub use firmware::{rate_fits, BoardFilter, Config, Counters, Devices, Firmware};
 pub use queue::SampleQueue;
 pub use sensor::{Sample, Sensor};

@@ -141,16 +141,18 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         )),
         Some(_) => {}
     }
-    // The firmware boots a model within 1 % of its loop's rate (`firmware-sim`'s `Error::Rate`).
-    let off = |rate: f64| (rate - RATE_HZ).abs() * 100.0 > RATE_HZ;
+    // The firmware's own rule (`tandem_firmware_sim::rate_fits`), on the rate in millihertz
+    // (a rate past u32, such as 1e300 in a file written before rate_hz was bounded, saturates).
+    let fits = |rate: f64, loop_hz: f64| {
+        tandem_firmware_sim::rate_fits((rate * 1000.0).round() as u32, loop_hz as u32)
+    };
     match needs.rate_hz {
-        Some(rate) if off(rate) => {
+        Some(rate) if !fits(rate, RATE_HZ) => {
             // RATE_HZ is a u32 in board/src/main.rs: the nearest whole Hz, if the firmware
-            // takes the model at it (29.97 Hz at 30); not for a rate such as 1e300 (in a file
-            // written before rate_hz was bounded).
+            // takes the model at it (29.97 Hz at 30); not for a rate such as 1e300.
             let whole = rate.round();
             let shown = crate::error::compact(rate);
-            if (1.0..=1e6).contains(&whole) && (rate - whole).abs() * 100.0 <= whole {
+            if (1.0..=1e6).contains(&whole) && fits(rate, whole) {
                 changes.push(format!(
                     "trained at {shown} Hz: the image's loop steps the filter at {RATE_HZ} Hz; \
                      rebuild board/ with RATE_HZ = {whole} in board/src/main.rs, or train on \

@@ -377,7 +377,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         "rate         {}",
         rate.map_or(
             "not stored (the file does not say it and has no metadata)".to_string(),
-            |r| { format!("{} Hz", crate::error::compact(r)) }
+            |r| format!("{} Hz", crate::error::compact(r))
         )
     );
     if let Some(meta) = meta.filter(|m| !m.npy_columns.is_empty()) {

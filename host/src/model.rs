@@ -266,18 +266,22 @@ impl ModelFile {
         // Decode once in full so every error shows up here, not at the first step, names that
         // do not fit the layout included (every command pairs names with spaces and dofs).
         let rate = if file.header.scalar == 8 {
-            let filter = file.filter::<f64>(path)?;
-            file.check_names(filter.layout(), path)?;
-            filter.params().rate_millihertz
+            file.check::<f64>(path)?
         } else {
-            let filter = file.filter::<f32>(path)?;
-            file.check_names(filter.layout(), path)?;
-            filter.params().rate_millihertz
+            file.check::<f32>(path)?
         };
         file.rate_hz = rate
             .map(|r| f64::from(r) / 1000.0)
             .or(file.metadata.as_ref().map(|m| m.rate_hz));
         Ok(file)
+    }
+
+    /// The file decoded in scalar `T` and its names checked against the layout: the body's
+    /// rate.
+    fn check<T: Real>(&self, path: &Path) -> Result<Option<u32>> {
+        let filter = self.filter::<T>(path)?;
+        self.check_names(filter.layout(), path)?;
+        Ok(filter.params().rate_millihertz)
     }
 
     /// [`Metadata::check`] of the file's names, if it has any, against `layout`.
