@@ -60,7 +60,8 @@ MAX_INSTRUCTIONS = 2_000_000_000
 TICK_HZ = 120
 STATUS = {0: "running", 1: "done", 2: "safe state (model refused)", 3: "panicked"}
 COUNTERS = ["ticks", "commands", "received", "overruns", "stale", "updates", "outliers",
-            "non_finite", "rejected", "missing", "held", "late", "command_errors"]
+            "non_finite", "rejected", "missing", "held", "late", "command_errors",
+            "stop_errors"]
 # Demangled paths (generic arguments and hashes dropped) of the code regions that are counted.
 STEP = re.compile(r"tandem_core::filter::Filter::step(_partial)?")
 TICK = re.compile(r"tandem_firmware_sim::firmware::Firmware::tick")

@@ -68,7 +68,7 @@ static TANDEM_FAULT: AtomicU32 = AtomicU32::new(0);
 /// `tandem_firmware_sim::Counters::to_words` at the end of the replay.
 #[allow(unsafe_code)] // as above
 #[no_mangle]
-static TANDEM_COUNTERS: [AtomicU32; 13] = [const { AtomicU32::new(0) }; 13];
+static TANDEM_COUNTERS: [AtomicU32; 14] = [const { AtomicU32::new(0) }; 14];
 /// Bytes of stack ever used (from the top of RAM down to the lowest unpainted word).
 #[allow(unsafe_code)] // as above
 #[no_mangle]
@@ -91,7 +91,9 @@ impl Actuator for OutputActuator {
         Ok(())
     }
 
-    fn stop(&mut self) {}
+    fn stop(&mut self) -> Result<(), ActuatorError> {
+        Ok(())
+    }
 }
 
 #[entry]

@@ -16,8 +16,11 @@ use tandem_core::Estimate;
 ///   [`crate::Config::stop_after_refused_commands`] in a row, and commands again the next tick.
 /// - [`Actuator::stop`] brings every joint to a controlled stop and holds it there until the next
 ///   command. The loop calls it when it has no safe command to send (a model refused at boot, a
-///   non-finite estimate, a silent sensor with [`crate::Config::hold_when_silent`]); it may be
-///   called more than once.
+///   non-finite estimate, a silent sensor with [`crate::Config::hold_when_silent`], refused
+///   commands); it may be called more than once. It returns an [`ActuatorError`] when the
+///   drives did not take the stop: the loop counts it ([`crate::Counters::stop_errors`]),
+///   reports the first of each stretch ([`crate::Event::StopFailed`]), and asks for the stop
+///   again every tick that sends no command, until the drives take it (or take a command).
 pub trait Actuator {
     /// Joints driven.
     const JOINTS: usize;
@@ -27,11 +30,15 @@ pub trait Actuator {
     /// An [`ActuatorError`] with a code of the driver's own when the drives did not take it.
     fn command(&mut self, command: &Estimate<f32>) -> Result<(), ActuatorError>;
     /// Stops and holds every joint.
-    fn stop(&mut self);
+    ///
+    /// # Errors
+    /// An [`ActuatorError`] with a code of the driver's own when the drives did not take it.
+    fn stop(&mut self) -> Result<(), ActuatorError>;
 }
 
 /// Why the drives did not take a command: a code of the actuator driver's own (a bus error, a
-/// drive's fault register), reported as is in [`crate::Event::CommandFailed`].
+/// drive's fault register), reported as is in [`crate::Event::CommandFailed`] and
+/// [`crate::Event::StopFailed`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ActuatorError(pub u16);

@@ -57,6 +57,17 @@ pub enum Event {
         /// The actuator's code ([`crate::ActuatorError`]).
         code: u16,
     },
+    /// The actuator did not take a stop ([`crate::Actuator::stop`] returned an error): the
+    /// first of a stretch of them (each counted in [`crate::Counters::stop_errors`]). The loop
+    /// asks for the stop again every tick that sends no command, until the drives take it or
+    /// take a command; a robot whose drives cannot stop needs a stop outside this loop (a
+    /// hardware emergency stop or a watchdog on this event).
+    StopFailed {
+        /// Tick concerned (0 for the stop at boot of a refused model).
+        tick: u32,
+        /// The actuator's code ([`crate::ActuatorError`]).
+        code: u16,
+    },
     /// The sensor gave no usable sample for [`crate::Config::silence_ticks`] tick periods:
     /// once per such stretch. The filter predicts on; with [`crate::Config::hold_when_silent`]
     /// the actuator was stopped too, until a usable sample comes again.

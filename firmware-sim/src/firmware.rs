@@ -109,11 +109,14 @@ pub struct Counters {
     pub late: u32,
     /// Commands the actuator did not take ([`Event::CommandFailed`]); not in `commands`.
     pub command_errors: u32,
+    /// Stops the actuator did not take ([`Event::StopFailed`]), each asked for again the next
+    /// tick without a command.
+    pub stop_errors: u32,
 }
 
 impl Counters {
     /// The counters as words, in field order (for a status block an emulator or debugger reads).
-    pub fn to_words(&self) -> [u32; 13] {
+    pub fn to_words(&self) -> [u32; 14] {
         [
             self.ticks,
             self.commands,
@@ -128,6 +131,7 @@ impl Counters {
             self.held,
             self.late,
             self.command_errors,
+            self.stop_errors,
         ]
     }
 }
@@ -160,6 +164,9 @@ pub struct Firmware<'s, const N: usize, const E: usize, const M: usize, const Q:
     silence_reported: bool,
     /// Commands in a row the actuator did not take.
     refused_for: u32,
+    /// Whether the last stop asked for was not taken (and no command has been since): each
+    /// tick that sends no command asks for it again.
+    stop_pending: bool,
 }
 
 /// `n` + 1, stopping at `u32::MAX`.
@@ -185,18 +192,7 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
     {
         let boot_us = devices.clock.now_us();
         let filter = start::<N, E, M>(model, storage, A::JOINTS, config.rate_hz);
-        match &filter {
-            Ok(f) => devices.log.event(&Event::Booted {
-                n: f.state_len() as u16,
-                e: f.members_len() as u16,
-                m: f.observed_len() as u16,
-            }),
-            Err(e) => {
-                devices.actuator.stop();
-                devices.log.event(&Event::Fault(*e));
-            }
-        }
-        Self {
+        let mut firmware = Self {
             filter,
             queue: SampleQueue::new(),
             config,
@@ -207,7 +203,22 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             heard_us: boot_us,
             silence_reported: false,
             refused_for: 0,
+            stop_pending: false,
+        };
+        match &firmware.filter {
+            Ok(f) => devices.log.event(&Event::Booted {
+                n: f.state_len() as u16,
+                e: f.members_len() as u16,
+                m: f.observed_len() as u16,
+            }),
+            Err(e) => {
+                let e = *e;
+                // Reported as tick 0's, the first the loop runs.
+                firmware.stop(0, devices);
+                devices.log.event(&Event::Fault(e));
+            }
         }
+        firmware
     }
 
     /// One control tick: wait for its deadline, move the sensor's new samples into the queue,
@@ -245,6 +256,12 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         }
         self.ingest(k, now, devices);
         let (sample, stale) = self.queue.take_latest();
+        if self.filter.is_err() {
+            if self.stop_pending {
+                self.stop(k, devices);
+            }
+            return None;
+        }
         let Ok(filter) = &mut self.filter else {
             return None;
         };
@@ -291,7 +308,6 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
                 return None;
             }
         }
-        let counters = &mut self.counters;
         let fused = &output.fused;
         if fused
             .mean()
@@ -301,8 +317,8 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         {
             match devices.actuator.command(fused) {
                 Ok(()) => {
-                    bump(&mut counters.commands);
-                    self.refused_for = 0;
+                    bump(&mut self.counters.commands);
+                    (self.refused_for, self.stop_pending) = (0, false);
                     Some(output)
                 }
                 Err(error) => {
@@ -311,10 +327,34 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
                 }
             }
         } else {
-            bump(&mut counters.held);
-            devices.actuator.stop();
+            bump(&mut self.counters.held);
+            self.stop(k, devices);
             devices.log.event(&Event::Held { tick: k });
             None
+        }
+    }
+
+    /// Stops the robot: a stop the actuator did not take is counted, the first of a stretch
+    /// reported, and asked for again by every tick that sends no command until one is taken.
+    #[cold]
+    #[inline(never)]
+    fn stop<C, S, A: Actuator, L: LogSink>(
+        &mut self,
+        tick: u32,
+        devices: &mut Devices<C, S, A, L>,
+    ) {
+        match devices.actuator.stop() {
+            Ok(()) => self.stop_pending = false,
+            Err(error) => {
+                bump(&mut self.counters.stop_errors);
+                if !self.stop_pending {
+                    devices.log.event(&Event::StopFailed {
+                        tick,
+                        code: error.0,
+                    });
+                }
+                self.stop_pending = true;
+            }
         }
     }
 
@@ -347,8 +387,8 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             return false;
         }
         bump(&mut self.counters.held);
-        if first {
-            devices.actuator.stop();
+        if first || self.stop_pending {
+            self.stop(tick, devices);
         }
         true
     }
@@ -371,8 +411,10 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
                 code: error.0,
             });
         }
-        if u32::from(self.config.stop_after_refused_commands) == self.refused_for {
-            devices.actuator.stop();
+        if u32::from(self.config.stop_after_refused_commands) == self.refused_for
+            || self.stop_pending
+        {
+            self.stop(tick, devices);
         }
     }
 
@@ -544,6 +586,7 @@ mod tests {
                 held: near,
                 late: near,
                 command_errors: near,
+                stop_errors: near,
             };
             fw.run(devices, 4);
             let c = fw.counters();

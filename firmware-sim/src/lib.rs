@@ -22,11 +22,12 @@
 //!   with [`Config::hold_when_silent`] the robot also stops until samples come again. A command
 //!   the actuator does not take ([`ActuatorError`]) is counted and reported
 //!   ([`Event::CommandFailed`]), and [`Config::stop_after_refused_commands`] in a row stop the
-//!   robot. The schedule is fixed at boot and a stall is caught up tick by tick
-//!   ([`Firmware::tick`]). A model that does not decode, has other sizes than the firmware was
-//!   built for, or was trained at another rate than [`Config::rate_hz`], leaves it in the safe
-//!   state: [`Actuator::stop`] once, an [`Error`] with a numeric [`Error::code`], and no command
-//!   ever.
+//!   robot. A stop the actuator does not take is counted and reported ([`Event::StopFailed`])
+//!   and asked for again every tick without a command until it is taken. The schedule is fixed
+//!   at boot and a stall is caught up tick by tick ([`Firmware::tick`]). A model that does not
+//!   decode, has other sizes than the firmware was built for, or was trained at another rate
+//!   than [`Config::rate_hz`], leaves it in the safe state: [`Actuator::stop`] (until the
+//!   drives take it), an [`Error`] with a numeric [`Error::code`], and no command ever.
 //! - **Logging:** events go to a [`LogSink`]; [`FmtLog`] formats them through `defmt` (feature
 //!   `defmt`, the board), `log` (feature `log`, the host) or nowhere. Nothing logs inside
 //!   tandem-core's step.
@@ -141,8 +142,10 @@
 //!         self.holding = false;
 //!         Ok(())
 //!     }
-//!     fn stop(&mut self) {
+//!     fn stop(&mut self) -> Result<(), ActuatorError> {
+//!         // As `command`: the driver's error when the drives did not take the stop.
 //!         self.holding = true;
+//!         Ok(())
 //!     }
 //! }
 //!

@@ -17,9 +17,9 @@ pub const RATE_HZ: f64 = 120.0;
 /// RAM of the board (`memory.x`: 128 KiB).
 pub const RAM_BYTES: usize = 128 * 1024;
 /// The image's RAM besides the filter storage and the replay's record `TANDEM_OUTPUT`, roughly:
-/// stack and other statics, 37,868 B − 30,876 B as `board/size.sh` measured the shipped image
+/// stack and other statics, 37,352 B − 30,876 B as `board/size.sh` measured the shipped image
 /// (RAM without `TANDEM_OUTPUT`, with the stack's high-water mark).
-pub const OTHER_RAM_BYTES: usize = 6_992;
+pub const OTHER_RAM_BYTES: usize = 6_476;
 
 /// The largest filter step of the shipped image at the `ur5` size, in instructions, as
 /// `board/size.sh --deny-over-budget` measured it: diagonal fusion (the shipped assets) and
@@ -28,14 +28,14 @@ pub const OTHER_RAM_BYTES: usize = 6_992;
 /// This and the other measured figures here (`OTHER_RAM_BYTES`, the two stacks) are checked
 /// against the emulated image in CI: `board/size.sh --check-figures diagonal|full` fails when
 /// one is more than 2 % off. CI checks the full-fusion figures on `make_assets --fusion full`'s
-/// synthetic model, whose largest step (440,377) is within 0.1 % of the trained model's.
-pub const STEP_INSTRUCTIONS: (usize, usize) = (258_685, 440_682);
+/// synthetic model, whose largest step (439,578) is within 0.1 % of the trained model's.
+pub const STEP_INSTRUCTIONS: (usize, usize) = (257_876, 439_882);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;
 /// The stack high-water mark of the full fusion at the `ur5` size, bytes.
-pub const FULL_FUSION_STACK_BYTES: usize = 18_068;
+pub const FULL_FUSION_STACK_BYTES: usize = 17_548;
 /// The same for the diagonal fusion (part of [`OTHER_RAM_BYTES`]).
-pub const DIAGONAL_STACK_BYTES: usize = 6_920;
+pub const DIAGONAL_STACK_BYTES: usize = 6_400;
 
 /// `n` with a comma between each group of three digits: 439,735.
 fn thousands(n: usize) -> String {

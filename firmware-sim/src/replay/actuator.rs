@@ -64,7 +64,8 @@ impl<const J: usize> Actuator for RecordingActuator<'_, J> {
         Ok(())
     }
 
-    fn stop(&mut self) {
+    fn stop(&mut self) -> Result<(), ActuatorError> {
         self.stops = self.stops.saturating_add(1);
+        Ok(())
     }
 }
