@@ -38,7 +38,7 @@ pub enum Event {
         /// What the filter reported.
         error: tandem_core::Error,
     },
-    /// The estimate was not finite: no command was sent and the actuator was stopped.
+    /// The estimate was not finite: no command was sent and the actuator was asked to stop.
     Held {
         /// Tick concerned.
         tick: u32,
@@ -63,14 +63,15 @@ pub enum Event {
     /// take a command; a robot whose drives cannot stop needs a stop outside this loop (a
     /// hardware emergency stop or a watchdog on this event).
     StopFailed {
-        /// Tick concerned (0 for the stop at boot of a refused model).
+        /// Tick concerned: 0 for the stop at boot of a refused model (reported before its
+        /// [`Event::Fault`]; tick 0 then asks for the stop again).
         tick: u32,
         /// The actuator's code ([`crate::ActuatorError`]).
         code: u16,
     },
     /// The sensor gave no usable sample for [`crate::Config::silence_ticks`] tick periods:
     /// once per such stretch. The filter predicts on; with [`crate::Config::hold_when_silent`]
-    /// the actuator was stopped too, until a usable sample comes again.
+    /// the actuator was asked to stop too, until a usable sample comes again.
     SensorSilent {
         /// Tick that completed the stretch.
         tick: u32,
@@ -102,7 +103,8 @@ impl LogSink for FmtLog {
     fn event(&mut self, event: &Event) {
         match event {
             Event::Booted { .. } => info!("tandem: {:?}", event),
-            Event::Fault(_) => error!("tandem: {:?}, holding still", event),
+            Event::Fault(_) => error!("tandem: {:?}, safe state: no commands", event),
+            Event::StopFailed { .. } => error!("tandem: {:?}, the robot may not be stopped", event),
             _ => warn!("tandem: {:?}", event),
         }
     }

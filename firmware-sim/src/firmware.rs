@@ -23,14 +23,15 @@ pub struct Config {
     /// does; a sensor that has died would otherwise go unnoticed while the robot plays the rest
     /// of the motion.
     pub silence_ticks: u32,
-    /// Whether a silent sensor also stops the robot: [`Actuator::stop`] once, then no command
-    /// (each tick counted in [`Counters::held`]) until a usable sample comes again. The filter
-    /// predicts on meanwhile.
+    /// Whether a silent sensor also stops the robot: [`Actuator::stop`] (once, or every held
+    /// tick until the drives take it), then no command (each tick counted in
+    /// [`Counters::held`]) until a usable sample comes again. The filter predicts on meanwhile.
     pub hold_when_silent: bool,
     /// After how many commands in a row the actuator did not take ([`Actuator::command`]
     /// returned an error) the robot is stopped ([`Actuator::stop`], once a stretch); 0 never.
-    /// The loop commands again every tick, so drives that take a command again are driven
-    /// again.
+    /// A tick that sends no command (a hold) ends the stretch. The loop commands again every
+    /// tick, so drives that take a command again are driven again. Whatever this is, a refused
+    /// tick asks again for a stop the drives have not taken yet (from a hold, say).
     pub stop_after_refused_commands: u16,
 }
 
@@ -77,7 +78,8 @@ pub struct Devices<C, S, A, L> {
 /// What the loop has counted since boot. In a running loop every sample that enters the queue
 /// ends in exactly one of `overruns`, `stale`, `updates`, `outliers`, `non_finite` or `rejected`,
 /// and every tick either took a sample or is `missing`. In the safe state only `ticks`,
-/// `received`, `overruns` and `late` move: samples are drained and discarded. Each counter
+/// `received`, `overruns` and `late` move (and `stop_errors` while the drives refuse the stop):
+/// samples are drained and discarded. Each counter
 /// stops at `u32::MAX` (49.7 days of a 1 kHz sensor's samples) rather than wrap.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -102,15 +104,15 @@ pub struct Counters {
     pub rejected: u32,
     /// Ticks without a sample: predict only.
     pub missing: u32,
-    /// Ticks without a command, the actuator stopped: the estimate was not finite, or the
+    /// Ticks without a command, the actuator asked to stop: the estimate was not finite, or the
     /// sensor was silent with [`Config::hold_when_silent`].
     pub held: u32,
     /// Ticks that started after the next one was due.
     pub late: u32,
     /// Commands the actuator did not take ([`Event::CommandFailed`]); not in `commands`.
     pub command_errors: u32,
-    /// Stops the actuator did not take ([`Event::StopFailed`]), each asked for again the next
-    /// tick without a command.
+    /// Stops the actuator did not take ([`Event::StopFailed`]); each is asked for again by the
+    /// next tick that sends no command (a refused model's stop at boot: by tick 0).
     pub stop_errors: u32,
 }
 
@@ -225,7 +227,7 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
     /// step the filter on the newest (or predict only), and send the fused joint command.
     /// Returns the outputs whose fused estimate was sent; `None` in the safe state, or when the
     /// estimate was not finite or the sensor silent with [`Config::hold_when_silent`] (the
-    /// actuator was stopped instead).
+    /// actuator was asked to stop instead).
     ///
     /// The schedule is fixed at boot: tick k is due (k + 1)/rate after it. A tick that starts
     /// after the next one was due is counted `late`, and the ticks a stall has passed over run
@@ -328,6 +330,7 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             }
         } else {
             bump(&mut self.counters.held);
+            self.refused_for = 0;
             self.stop(k, devices);
             devices.log.event(&Event::Held { tick: k });
             None
@@ -360,7 +363,8 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
 
     /// A tick without a usable sample at `now`: once [`Config::silence_ticks`] periods have
     /// passed since the last usable one, the event (once a stretch) and, with
-    /// [`Config::hold_when_silent`], the stop (once) and the count of every tick held. Whether
+    /// [`Config::hold_when_silent`], the stop (once, or until the drives take it), the end of a
+    /// stretch of refused commands and the count of every tick held. Whether
     /// to send no command.
     #[cold]
     #[inline(never)]
@@ -387,6 +391,7 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             return false;
         }
         bump(&mut self.counters.held);
+        self.refused_for = 0;
         if first || self.stop_pending {
             self.stop(tick, devices);
         }

@@ -5,28 +5,9 @@ mod common;
 
 use common::*;
 use tandem_firmware_sim::{
-    replay::{RecordingActuator, RecordingLog, ReplaySensor},
-    Config, Counters, Devices, Event, Firmware, Sample, Sensor,
+    replay::{RecordingActuator, RecordingLog},
+    Config, Counters, Devices, Event, Firmware,
 };
-
-/// The recording, with every sample received in `[from, to)` µs thrown away: a tracker that
-/// died and came back.
-struct Gap<'a> {
-    inner: ReplaySensor<'a, M>,
-    from: u64,
-    to: u64,
-}
-
-impl Sensor<M> for Gap<'_> {
-    fn poll(&mut self, now_us: u64) -> Option<Sample<M>> {
-        loop {
-            let s = self.inner.poll(now_us)?;
-            if !(self.from..self.to).contains(&s.time_us) {
-                return Some(s);
-            }
-        }
-    }
-}
 
 struct Ran {
     counters: Counters,
@@ -62,9 +43,6 @@ fn run_on(clock: Stall, config: Config, gap: (u64, u64), ticks: u32) -> Ran {
         stops: devices.actuator.stops(),
     }
 }
-
-/// Tick k takes the sample received at (k + ½)/rate: the gap covers samples 60 ..= 259.
-const GAP: (u64, u64) = (60 * 8_333 + 4_000, 260 * 8_333);
 
 fn silent_events(events: &[Event]) -> Vec<(u32, u32)> {
     events

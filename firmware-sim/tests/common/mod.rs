@@ -4,7 +4,7 @@
 use tandem_core::Storage;
 use tandem_firmware_sim::{
     replay::{ManualClock, RecordingActuator, RecordingLog, ReplaySensor, Rows},
-    Clock, Config, Counters, Devices, Error, Event, Firmware,
+    Clock, Config, Counters, Devices, Error, Event, Firmware, Sample, Sensor,
 };
 
 pub const N: usize = 158;
@@ -110,6 +110,29 @@ pub fn replay(model: &[u8], sensor: ReplaySensor<'_, M>, ticks: u32) -> Run {
     let mut storage = Box::new(Storage158::new());
     replay_on(model, &mut storage, ManualClock::new(), sensor, ticks)
 }
+
+/// The recording, with every sample received in `[from, to)` µs thrown away: a tracker that
+/// died and came back.
+pub struct Gap<'a> {
+    pub inner: ReplaySensor<'a, M>,
+    pub from: u64,
+    pub to: u64,
+}
+
+impl Sensor<M> for Gap<'_> {
+    fn poll(&mut self, now_us: u64) -> Option<Sample<M>> {
+        loop {
+            let s = self.inner.poll(now_us)?;
+            if !(self.from..self.to).contains(&s.time_us) {
+                return Some(s);
+            }
+        }
+    }
+}
+
+/// Tick k takes the sample received at (k + ½)/rate: a gap of these µs covers samples
+/// 60 ..= 259, so the sensor is silent (120 ticks, the default) at tick 179.
+pub const GAP: (u64, u64) = (60 * 8_333 + 4_000, 260 * 8_333);
 
 /// A replay of rows (flattened) at the recording's rate.
 pub fn sensor(rows: &[f32]) -> ReplaySensor<'_, M> {
