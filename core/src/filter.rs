@@ -657,18 +657,26 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 weights.dots(x, &phi, 0, &mut xj);
             }
             map_task(x, &xt, dt, &mut xm, dj);
+            // The deviations once a member, and the lower triangle only: (i, j) and (j, i) are
+            // the same products summed in the same order.
+            let (mut u, mut v) = ([T::ZERO; MAX_DOFS], [T::ZERO; MAX_DOFS]);
             for i in 0..dj {
-                for j in 0..dj {
-                    cov[i][j] += (xj[i] - mu[i]) * (xj[j] - mu[j]);
-                    cov_star[i][j] += (xm[i] - mu_star[i]) * (xm[j] - mu_star[j]);
+                u[i] = xj[i] - mu[i];
+                v[i] = xm[i] - mu_star[i];
+            }
+            for i in 0..dj {
+                for j in 0..=i {
+                    cov[i][j] += u[i] * u[j];
+                    cov_star[i][j] += v[i] * v[j];
                 }
             }
         }
         let inv = T::ONE / T::from_usize(self.e.saturating_sub(1).max(1));
         for i in 0..dj {
-            for j in 0..dj {
+            for j in 0..=i {
                 cov[i][j] *= inv;
                 cov_star[i][j] *= inv;
+                (cov[j][i], cov_star[j][i]) = (cov[i][j], cov_star[i][j]);
             }
         }
         fusion::fuse_full(joint, &cov, mapped, &cov_star)

@@ -58,46 +58,12 @@ pub fn fuse_full<T: Real>(
     mapped: &Estimate<T>,
     cov_star: &Square<T>,
 ) -> Option<Estimate<T>> {
-    let wide = |e: &Estimate<T>| Estimate {
-        len: e.len,
-        mean: e.mean.map(Real::to_f64),
-        var: e.var.map(Real::to_f64),
-    };
+    type F = f64;
     let n = joint.len().min(mapped.len()).min(MAX_DOFS);
-    // Only the leading n×n block is read.
-    let square = |a: &Square<T>| {
-        let mut wide = [[0.0; MAX_DOFS]; MAX_DOFS];
-        for (w, r) in wide.iter_mut().zip(a).take(n) {
-            for (x, &v) in w.iter_mut().zip(r).take(n) {
-                *x = v.to_f64();
-            }
-        }
-        wide
-    };
-    let fused = fuse_full_f64(
-        &wide(joint),
-        &square(cov),
-        &wide(mapped),
-        &square(cov_star),
-        T::EPSILON.to_f64(),
-    )?;
-    Some(Estimate {
-        len: fused.len,
-        mean: fused.mean.map(T::from_f64),
-        var: fused.var.map(T::from_f64),
-    })
-}
-
-/// [`fuse_full`] in f64, for covariances estimated in a scalar of machine epsilon `eps`.
-fn fuse_full_f64(
-    joint: &Estimate<f64>,
-    cov: &Square<f64>,
-    mapped: &Estimate<f64>,
-    cov_star: &Square<f64>,
-    eps: f64,
-) -> Option<Estimate<f64>> {
-    type T = f64;
-    let n = joint.len().min(mapped.len()).min(MAX_DOFS);
+    // The inputs are read in f64 where they are used (exactly, as a copy would hold them): on
+    // the board each n×n copy had been 2 KiB of stack and a pass of software conversions.
+    let c = |i: usize, j: usize| cov[i][j].to_f64();
+    let cs = |i: usize, j: usize| cov_star[i][j].to_f64();
     // Σ and Σ* are sums over the members in the filter's scalar, entry (i, j) off by about
     // eps·√(S_ii S_jj). Where both are near zero in some direction (the LMO maps a 3-dof task
     // space onto 6 joints: Σ* has rank about 3) that rounding made Σ + Σ* indefinite in most
@@ -105,13 +71,14 @@ fn fuse_full_f64(
     // each joint's own diagonal keeps the sum positive definite: the same relative floor on
     // every joint whatever its scale, so a fusion that is well conditioned joint by joint moves
     // by about 16 eps relative.
-    let mut floor = [T::ZERO; MAX_DOFS];
-    let mut sum: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
+    let eps = T::EPSILON.to_f64();
+    let mut floor = [F::ZERO; MAX_DOFS];
+    let mut sum: Square<F> = [[F::ZERO; MAX_DOFS]; MAX_DOFS];
     for i in 0..n {
         for j in 0..n {
-            sum[i][j] = cov[i][j] + cov_star[i][j];
+            sum[i][j] = c(i, j) + cs(i, j);
         }
-        floor[i] = T::from_usize(16) * eps * sum[i][i];
+        floor[i] = F::from_usize(16) * eps * sum[i][i];
         sum[i][i] += floor[i];
     }
     if !cholesky_in_place(&mut sum, n) {
@@ -123,37 +90,42 @@ fn fuse_full_f64(
     // (Σ* + D)_ii less the same norm of its own column, whichever diagonal is smaller. The
     // subtraction cancels digits where the two estimates are strongly correlated (3 of f64's
     // 16 for a correlation of 0.999); the clamp at 0 catches the rest.
-    let column = |a: &Square<T>, i: usize, extra: T| -> [T; MAX_DOFS] {
-        let mut c = [T::ZERO; MAX_DOFS];
-        for (k, ck) in c.iter_mut().enumerate().take(n) {
-            *ck = a[k][i] + if k == i { extra } else { T::ZERO };
+    /// Column i of the n×n matrix `a`, `extra` added on the diagonal.
+    fn column(a: impl Fn(usize, usize) -> F, n: usize, i: usize, extra: F) -> [F; MAX_DOFS] {
+        let mut col = [F::ZERO; MAX_DOFS];
+        for (k, ck) in col.iter_mut().enumerate().take(n) {
+            *ck = a(k, i) + if k == i { extra } else { F::ZERO };
         }
-        c
-    };
-    let norm = |w: &[T; MAX_DOFS]| w.iter().take(n).fold(T::ZERO, |acc, &v| acc + v * v);
+        col
+    }
+    let norm = |w: &[F; MAX_DOFS]| w.iter().take(n).fold(F::ZERO, |acc, &v| acc + v * v);
     let mut out = Estimate::empty(n);
     for i in 0..n {
-        let mut row = column(cov, i, T::ZERO);
+        let mut row = column(c, n, i, F::ZERO);
         crate::linalg::forward_substitute(&sum, &mut row, n);
-        let var = if cov[i][i] <= cov_star[i][i] + floor[i] {
-            cov[i][i] - norm(&row)
+        let var = if c(i, i) <= cs(i, i) + floor[i] {
+            c(i, i) - norm(&row)
         } else {
-            let mut other = column(cov_star, i, floor[i]);
+            let mut other = column(cs, n, i, floor[i]);
             crate::linalg::forward_substitute(&sum, &mut other, n);
-            cov_star[i][i] + floor[i] - norm(&other)
+            cs(i, i) + floor[i] - norm(&other)
         };
-        out.var[i] = var.max_of(T::ZERO);
         crate::linalg::backward_substitute(&sum, &mut row, n);
         let step = row
             .iter()
             .zip(mapped.mean.iter().zip(&joint.mean))
             .take(n)
-            .fold(T::ZERO, |acc, (&kij, (&ms, &m))| acc + kij * (ms - m));
-        out.mean[i] = joint.mean[i] + step;
+            .fold(F::ZERO, |acc, (&kij, (&ms, &m))| {
+                acc + kij * (ms.to_f64() - m.to_f64())
+            });
+        let (mean, var) = (joint.mean[i].to_f64() + step, var.max_of(F::ZERO));
+        if !(mean.is_finite() && var.is_finite()) {
+            return None;
+        }
+        out.mean[i] = T::from_f64(mean);
+        out.var[i] = T::from_f64(var);
     }
-    (0..n)
-        .all(|i| out.mean[i].is_finite() && out.var[i].is_finite())
-        .then_some(out)
+    Some(out)
 }
 
 #[cfg(test)]
