@@ -540,7 +540,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             joint.and_then(|g| SpaceWeights::of(layout, g)),
         );
         // One member's outputs from its basis values for the task and joint spaces.
-        let mut add = |x: &[T], phi_t: &Rows<T>, phi_j: &Rows<T>, l: usize| {
+        let add = |x: &[T], phi_t: &Rows<T>, phi_j: &Rows<T>, l: usize| {
             phase.add_one(phase_of(x));
             velocity.add_one(x.get(PHASE_VELOCITY).copied().unwrap_or(T::ZERO));
             if let Some(w) = tw {
@@ -560,37 +560,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             task.and_then(|g| self.bases.get(g)),
             joint.and_then(|g| self.bases.get(g)),
         );
-        #[cfg(target_arch = "arm")]
-        {
-            let (mut phi_t, mut phi_j) = ([[T::ZERO; 1]; MAX_BASIS], [[T::ZERO; 1]; MAX_BASIS]);
-            for x in ensemble.chunks_exact(n) {
-                let delta = phase_of(x);
-                if let Some(basis) = tb {
-                    basis.eval(delta, phi_t.as_flattened_mut());
-                }
-                if let Some(basis) = jb {
-                    basis.eval(delta, phi_j.as_flattened_mut());
-                }
-                add(x, &phi_t, &phi_j, 0);
-            }
-        }
-        #[cfg(not(target_arch = "arm"))]
-        {
-            let mut phi_t = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
-            let mut phi_j = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
-            for chunk in ensemble.chunks(n * MEMBER_LANES) {
-                let phases = lane_phases(chunk, n);
-                if let Some(basis) = tb {
-                    basis.eval_lanes(&phases, &mut phi_t);
-                }
-                if let Some(basis) = jb {
-                    basis.eval_lanes(&phases, &mut phi_j);
-                }
-                for (l, x) in chunk.chunks_exact(n).enumerate() {
-                    add(x, &phi_t, &phi_j, l);
-                }
-            }
-        }
+        with_bases(ensemble, n, tb, jb, add);
         let task = task_m.estimate();
         let joint = joint_m.estimate();
         let mapped = mapped_m.estimate();
@@ -635,7 +605,6 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let dj = joint.len().min(mapped.len());
         let mut cov: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
         let mut cov_star: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
-        let mut phi = [[T::ZERO; 1]; MAX_BASIS];
         let (mut xt, mut xj, mut xm) = (
             [T::ZERO; MAX_DOFS],
             [T::ZERO; MAX_DOFS],
@@ -644,33 +613,19 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let (dt, dj) = (dt.min(MAX_DOFS), dj.min(MAX_DOFS));
         let (mu, mu_star) = (joint.mean, mapped.mean);
         // The two spaces looked up once, not per member (as the estimate does).
-        let task = self.bases.get(tg).zip(SpaceWeights::of(layout, tg));
-        let joint_space = self.bases.get(jg).zip(SpaceWeights::of(layout, jg));
-        for x in self.buffers.ensemble().chunks_exact(self.n.max(1)) {
-            let delta = phase_of(x);
-            if let Some((basis, weights)) = task {
-                basis.eval(delta, phi.as_flattened_mut());
-                weights.dots(x, &phi, 0, &mut xt);
+        let (tb, tw) = (self.bases.get(tg), SpaceWeights::of(layout, tg));
+        let (jb, jw) = (self.bases.get(jg), SpaceWeights::of(layout, jg));
+        let (ensemble, n) = (self.buffers.ensemble(), self.n.max(1));
+        with_bases(ensemble, n, tb, jb, |x, phi_t, phi_j, l| {
+            if let Some(w) = tw {
+                w.dots(x, phi_t, l, &mut xt);
             }
-            if let Some((basis, weights)) = joint_space {
-                basis.eval(delta, phi.as_flattened_mut());
-                weights.dots(x, &phi, 0, &mut xj);
+            if let Some(w) = jw {
+                w.dots(x, phi_j, l, &mut xj);
             }
             map_task(x, &xt, dt, &mut xm, dj);
-            // The deviations once a member, and the lower triangle only: (i, j) and (j, i) are
-            // the same products summed in the same order.
-            let (mut u, mut v) = ([T::ZERO; MAX_DOFS], [T::ZERO; MAX_DOFS]);
-            for i in 0..dj {
-                u[i] = xj[i] - mu[i];
-                v[i] = xm[i] - mu_star[i];
-            }
-            for i in 0..dj {
-                for j in 0..=i {
-                    cov[i][j] += u[i] * u[j];
-                    cov_star[i][j] += v[i] * v[j];
-                }
-            }
-        }
+            add_deviations(&mut cov, &xj, &mu, &mut cov_star, &xm, &mu_star, dj);
+        });
         let inv = T::ONE / T::from_usize(self.e.saturating_sub(1).max(1));
         for i in 0..dj {
             for j in 0..=i {
@@ -681,6 +636,108 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         }
         fusion::fuse_full(joint, &cov, mapped, &cov_star)
             .unwrap_or_else(|| fusion::fuse(joint, mapped))
+    }
+}
+
+/// Calls `member(x, φ_t, φ_j, l)` for every member `x` (N = `n` values each) of `ensemble`,
+/// with the task and joint bases' values at its phase (those of lane `l` of the rows). The
+/// host evaluates them eight members at a time ([`Prepared::eval_lanes`]), the board one member
+/// at a time.
+#[cfg_attr(not(debug_assertions), inline(always))]
+fn with_bases<T: Real>(
+    ensemble: &[T],
+    n: usize,
+    task: Option<&Prepared<T>>,
+    joint: Option<&Prepared<T>>,
+    mut member: impl FnMut(&[T], &Rows<T>, &Rows<T>, usize),
+) {
+    #[cfg(target_arch = "arm")]
+    {
+        let (mut phi_t, mut phi_j) = ([[T::ZERO; 1]; MAX_BASIS], [[T::ZERO; 1]; MAX_BASIS]);
+        for x in ensemble.chunks_exact(n) {
+            let delta = phase_of(x);
+            if let Some(basis) = task {
+                basis.eval(delta, phi_t.as_flattened_mut());
+            }
+            if let Some(basis) = joint {
+                basis.eval(delta, phi_j.as_flattened_mut());
+            }
+            member(x, &phi_t, &phi_j, 0);
+        }
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let mut phi_t = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+        let mut phi_j = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+        for chunk in ensemble.chunks(n * MEMBER_LANES) {
+            let phases = lane_phases(chunk, n);
+            if let Some(basis) = task {
+                basis.eval_lanes(&phases, &mut phi_t);
+            }
+            if let Some(basis) = joint {
+                basis.eval_lanes(&phases, &mut phi_j);
+            }
+            for (l, x) in chunk.chunks_exact(n).enumerate() {
+                member(x, &phi_t, &phi_j, l);
+            }
+        }
+    }
+}
+
+/// One member's term of the two covariance sums: (xj − μ)(xj − μ)ᵀ into `cov` and
+/// (xm − μ*)(xm − μ*)ᵀ into `cov_star`, over the first `dj` dofs. The board sums the lower
+/// triangles (the caller mirrors them); the host whole rows of 8 (or 16) entries, one vector
+/// each, the entries past `dj` adding 0. Either way (i, j) and (j, i) are the same products
+/// summed in the same order.
+#[cfg_attr(not(debug_assertions), inline(always))]
+fn add_deviations<T: Real>(
+    cov: &mut Square<T>,
+    xj: &[T; MAX_DOFS],
+    mu: &[T; MAX_DOFS],
+    cov_star: &mut Square<T>,
+    xm: &[T; MAX_DOFS],
+    mu_star: &[T; MAX_DOFS],
+    dj: usize,
+) {
+    let (mut u, mut v) = ([T::ZERO; MAX_DOFS], [T::ZERO; MAX_DOFS]);
+    for i in 0..dj.min(MAX_DOFS) {
+        u[i] = xj[i] - mu[i];
+        v[i] = xm[i] - mu_star[i];
+    }
+    #[cfg(target_arch = "arm")]
+    for i in 0..dj.min(MAX_DOFS) {
+        for j in 0..=i {
+            cov[i][j] += u[i] * u[j];
+            cov_star[i][j] += v[i] * v[j];
+        }
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let rows = cov.iter_mut().zip(cov_star.iter_mut());
+        let factors = rows.zip(u.iter().zip(&v)).take(dj);
+        // A loop of its own per width, as in `Moments::add`.
+        let width = if dj <= MAX_DOFS / 2 {
+            MAX_DOFS / 2
+        } else {
+            MAX_DOFS
+        };
+        if width == MAX_DOFS / 2 {
+            for ((c, s), (&a, &b)) in factors {
+                let sums = c.iter_mut().zip(s.iter_mut());
+                for ((c, s), (&uj, &vj)) in sums.zip(u.iter().zip(&v)).take(MAX_DOFS / 2) {
+                    *c += a * uj;
+                    *s += b * vj;
+                }
+            }
+        } else {
+            for ((c, s), (&a, &b)) in factors {
+                let sums = c.iter_mut().zip(s.iter_mut());
+                for ((c, s), (&uj, &vj)) in sums.zip(u.iter().zip(&v)) {
+                    *c += a * uj;
+                    *s += b * vj;
+                }
+            }
+        }
     }
 }
 

@@ -28,12 +28,12 @@ pub const OTHER_RAM_BYTES: usize = 6_476;
 /// This and the other measured figures here (`OTHER_RAM_BYTES`, the two stacks) are checked
 /// against the emulated image in CI: `board/size.sh --check-figures diagonal|full` fails when
 /// one is more than 2 % off. CI checks the full-fusion figures on `make_assets --fusion full`'s
-/// synthetic model, whose largest step (430,377) is within 0.1 % of the trained model's.
-pub const STEP_INSTRUCTIONS: (usize, usize) = (257_876, 430_681);
+/// synthetic model, whose largest step (431,025) is within 0.1 % of the trained model's.
+pub const STEP_INSTRUCTIONS: (usize, usize) = (257_876, 431_329);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;
 /// The stack high-water mark of the full fusion at the `ur5` size, bytes.
-pub const FULL_FUSION_STACK_BYTES: usize = 11_892;
+pub const FULL_FUSION_STACK_BYTES: usize = 11_636;
 /// The same for the diagonal fusion (part of [`OTHER_RAM_BYTES`]).
 pub const DIAGONAL_STACK_BYTES: usize = 6_400;
 

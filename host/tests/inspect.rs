@@ -126,7 +126,7 @@ fn inspect_says_what_the_full_fusion_costs_on_the_board() {
     );
     assert!(
         verdict.contains(
-            "but with fusion = \"full\" a step takes about 430,681 instructions there (3.3 ms at \
+            "but with fusion = \"full\" a step takes about 431,329 instructions there (3.3 ms at \
              168 MHz and 1.3 cycles an instruction), over the 300,000 budget the image is held \
              to (diagonal: 257,876), and 11 KiB of stack"
         ),
@@ -160,7 +160,7 @@ fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
         "Storage<f32, 158, 10, 3>",
         // 14 KiB with the diagonal fusion's stack; the full fusion's is 5 KiB deeper.
         "of RAM, about 20 KiB with the rest of the image, of the board's 128 KiB",
-        "fusion = \"full\": a step takes about 430,681 instructions there",
+        "fusion = \"full\": a step takes about 431,329 instructions there",
         "fusion = \"diagonal\" fits the budget",
         "60 Hz",
         "RATE_HZ",
