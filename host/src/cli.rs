@@ -650,6 +650,35 @@ pub fn check_eval_outputs(
             refuse_input(&dir.join(name), &given, "--report", &inputs)?;
         }
         crate::report::check_dir(dir)?;
+        if let Some(path) = json {
+            refuse_report_file(path, dir)?;
+        }
+    }
+    Ok(())
+}
+
+/// `--json` naming a file the report writes (or removes as stale) in `dir`: the report would
+/// overwrite or delete it. Neither need exist yet; a `--json` whose folder is not `dir` passes.
+fn refuse_report_file(json: &Path, dir: &Path) -> Result<()> {
+    let Some(name) = json.file_name().and_then(|n| n.to_str()) else {
+        return Ok(());
+    };
+    let parent = match json.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let same_folder = match (std::fs::canonicalize(parent), std::fs::canonicalize(dir)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same_folder && crate::report::FILES.contains(&name) {
+        return Err(Error::Output {
+            path: json.to_path_buf(),
+            message: format!(
+                "--json is the report's {name} (--report {}); give another file",
+                dir.display()
+            ),
+        });
     }
     Ok(())
 }

@@ -214,30 +214,39 @@ pub const BUILT_IN: [(&str, &str); 5] = [
 ];
 
 impl Config {
-    /// Reads a config file, or a built-in config when `path` names one (`ur5`, …) and is not a
-    /// file (a folder named like a built-in config does not hide it).
+    /// Reads a config file, or a built-in config when `path` names one (`ur5`, …) and is not
+    /// there, or is a folder (a folder named like a built-in config does not hide it). Anything
+    /// else that is there is read as a config file: a regular file, a symlink to one, a FIFO or
+    /// a device (`--config <(cat x.toml)` gives `/dev/fd/63`, a pipe).
     ///
     /// # Errors
     /// [`Error::Io`]; [`Error::Config`] naming the key that is malformed or out of range, or
-    /// listing the built-in names for a path that is neither a file nor one of them.
+    /// listing the built-in names for a path that is not there, or is a folder, and names none
+    /// of them.
     pub fn load(path: &Path) -> Result<Self> {
-        if !path.is_file() {
-            if let Some((name, text)) = BUILT_IN.iter().find(|(n, _)| Path::new(n) == path) {
-                return Self::parse(text, Path::new(&format!("<built-in {name}>")));
+        // Not `is_file`, which is false for a pipe or a device.
+        let folder = match std::fs::metadata(path) {
+            Ok(meta) if !meta.is_dir() => {
+                let text = std::fs::read_to_string(path).map_err(crate::error::io(path))?;
+                return Self::parse(&text, path);
             }
-            let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
-            let what = if path.is_dir() {
-                "a folder, not a config file"
-            } else {
-                "no such file"
-            };
-            return Err(Error::Config {
-                path: path.to_path_buf(),
-                message: format!("{what}, nor a built-in config ({})", names.join(", ")),
-            });
+            Ok(_) => true,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+            Err(e) => return Err(crate::error::io(path)(e)),
+        };
+        if let Some((name, text)) = BUILT_IN.iter().find(|(n, _)| Path::new(n) == path) {
+            return Self::parse(text, Path::new(&format!("<built-in {name}>")));
         }
-        let text = std::fs::read_to_string(path).map_err(crate::error::io(path))?;
-        Self::parse(&text, path)
+        let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
+        let what = if folder {
+            "a folder, not a config file"
+        } else {
+            "no such file"
+        };
+        Err(Error::Config {
+            path: path.to_path_buf(),
+            message: format!("{what}, nor a built-in config ({})", names.join(", ")),
+        })
     }
 
     /// A built-in config by name.
@@ -1000,5 +1009,59 @@ mod tests {
             err,
             "test.toml: dataset = \"ur6\": no such built-in dataset (there are: handwriting, ur5, iiwa)"
         );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_config_path_that_is_there_is_read_whatever_kind_of_file_it_is() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("real.toml");
+        std::fs::write(&file, BUILT_IN[0].1).unwrap();
+        let link = dir.path().join("link.toml");
+        std::os::unix::fs::symlink(&file, &link).unwrap();
+        Config::load(&link).unwrap_or_else(|e| panic!("symlink: {e}"));
+        // /dev/null reads as an empty config file does, not as "no such file".
+        let empty = dir.path().join("empty.toml");
+        std::fs::write(&empty, "").unwrap();
+        let empty = Config::load(&empty).unwrap_err().to_string();
+        let null = Config::load(Path::new("/dev/null"))
+            .unwrap_err()
+            .to_string();
+        assert!(null.starts_with("/dev/null: "), "{null}");
+        assert_eq!(
+            null.split_once(": ").unwrap().1,
+            empty.split_once(": ").unwrap().1
+        );
+        // A folder, and a path that is not there.
+        let e = Config::load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("a folder, not a config file"), "{e}");
+        let e = Config::load(&dir.path().join("none.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("no such file, nor a built-in config (ur5, "),
+            "{e}"
+        );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_config_from_a_fifo_is_read() {
+        // As `--config <(cat x.toml)` gives: /dev/fd/63, a pipe.
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe.toml");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            eprintln!("no mkfifo here: test skipped");
+            return;
+        }
+        let writer = {
+            let fifo = fifo.clone();
+            // Blocks until the FIFO is opened to read; left so (not joined) if it never is.
+            std::thread::spawn(move || std::fs::write(fifo, BUILT_IN[0].1).unwrap())
+        };
+        let config = Config::load(&fifo);
+        assert!(config.is_ok(), "{}", config.unwrap_err());
+        writer.join().unwrap();
     }
 }

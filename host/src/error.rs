@@ -85,6 +85,13 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// A test demo with one sample: it has no phase to score (0 at a demo's first sample, 1 at
+    /// its last).
+    #[error("{path}: 1 sample: a test demo needs at least 2 (its true phase runs from 0 at the first sample to 1 at the last)")]
+    OneTestSample {
+        /// The file (or generated demo's name).
+        path: PathBuf,
+    },
     /// A demo folder split by holding out every fifth demo has too few to hold one out.
     #[error("{path}: {}, but holding out every 5th for testing needs at least 5 (or give --test with a folder of test demos)", count(*found, "demo"))]
     TooFewToSplit {

@@ -356,6 +356,11 @@ pub fn evaluate(
         return Err(Error::NoTestDemos);
     }
     require_samples(test_demos)?;
+    if let Some(d) = test_demos.iter().find(|d| d.len() == 1) {
+        return Err(Error::OneTestSample {
+            path: d.origin().into(),
+        });
+    }
     for demo in test_demos {
         crate::train::check_test_values(demo, config)?;
     }
@@ -794,22 +799,48 @@ mod tests {
     const IIWA_TASK: &str =
         r#"["racket_x", "racket_y", "racket_z", "racket_rx", "racket_ry", "racket_rz"]"#;
 
+    /// The error of evaluating `handwriting` with its first test demo changed by `damage`, and
+    /// the test demos.
+    fn evaluate_damaged(damage: impl Fn(&mut Demo)) -> (String, Vec<Demo>) {
+        let data = crate::datasets::generate_sized("handwriting", 1, 10).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let mut test = data.test.clone();
+        damage(&mut test[0]);
+        let err = evaluate(&config, "handwriting", &data.train, &test, false, &|_| {})
+            .unwrap_err()
+            .to_string();
+        (err, test)
+    }
+
     #[test]
     fn a_test_value_the_model_scalar_cannot_hold_is_an_error_not_a_missing_sample() {
         // 1e39 reads as a number but is infinite in an f32 model: the filter refuses the sample
         // as not finite, which the evaluation took for a missing one without a word.
-        let data = crate::datasets::generate_sized("handwriting", 1, 10).unwrap();
-        let config = Config::built_in("handwriting").unwrap();
-        let mut test = data.test.clone();
-        test[0].samples[3][0] = 1e39;
-        let err = evaluate(&config, "handwriting", &data.train, &test, false, &|_| {})
-            .unwrap_err()
-            .to_string();
+        let (err, test) = evaluate_damaged(|d| d.samples[3][0] = 1e39);
         assert_eq!(
             err,
             format!(
                 "{}: column `x`, sample 4: 1e39 is beyond the f32 model's range ±1e6; check the \
                  units, or for a glitch",
+                test[0].origin()
+            )
+        );
+    }
+
+    #[test]
+    fn a_test_demo_of_one_sample_is_an_error_not_a_perfect_phase() {
+        // One sample has no phase (0 at a demo's first sample, 1 at its last): it had scored a
+        // phase error of 0, pulling the table's mean down by a third of three test demos, while
+        // the forecast columns left it out.
+        let (err, test) = evaluate_damaged(|d| {
+            d.samples.truncate(1);
+            d.lines.truncate(1);
+        });
+        assert_eq!(
+            err,
+            format!(
+                "{}: 1 sample: a test demo needs at least 2 (its true phase runs from 0 at the \
+                 first sample to 1 at the last)",
                 test[0].origin()
             )
         );

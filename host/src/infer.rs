@@ -15,7 +15,7 @@ pub fn observed_rows(demo: &Demo, columns: &[String], path: &Path) -> Result<Vec
             demo.column_index(c).ok_or_else(|| Error::MissingColumn {
                 path: path.to_path_buf(),
                 column: c.clone(),
-                available: demo.columns.join(", "),
+                available: crate::io::listed(&demo.columns),
             })
         })
         .collect::<Result<Vec<_>>>()?;

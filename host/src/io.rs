@@ -53,7 +53,7 @@ impl NpyColumns<'_> {
     /// What an array of `found` columns is told when that is not as many as the names.
     fn mismatch(&self, found: usize) -> String {
         let names = self.names();
-        let (n, list) = (names.len(), names.join(", "));
+        let (n, list) = (names.len(), listed(names));
         let found = count(found, "column");
         match self {
             Self::Config(_) => format!("{found}, but the config's npy_columns names {n}"),
@@ -71,6 +71,55 @@ impl NpyColumns<'_> {
             ),
         }
     }
+}
+
+/// At most this many names in a message that lists a header's columns…
+const LISTED_NAMES: usize = 20;
+/// …and about this many characters of them.
+const LISTED_CHARS: usize = 300;
+/// A name or a cell in a message is cut to this many characters.
+const SHOWN_CHARS: usize = 80;
+
+/// `text` (a column name, a cell) for an error message: control characters escaped as
+/// [`char::escape_default`] does (`\u{0}`, `\n`), so that a terminal is sent none, and cut to
+/// about 80 characters, ending `…`.
+pub fn shown(text: &str) -> String {
+    let (mut out, mut chars) = (String::new(), 0);
+    for c in text.chars() {
+        if chars >= SHOWN_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            let escaped = c.escape_default();
+            chars += escaped.len();
+            out.extend(escaped);
+        } else {
+            chars += 1;
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// `names` (a header's columns) for an error message: the first of them, each [`shown`],
+/// joined by `, ` — at most 20, and about 300 characters — then `… and K more`.
+pub fn listed<S: AsRef<str>>(names: &[S]) -> String {
+    let (mut out, mut chars) = (String::new(), 0);
+    for (i, name) in names.iter().enumerate() {
+        let name = shown(name.as_ref());
+        let len = name.chars().count();
+        if i == LISTED_NAMES || (i > 0 && chars + 2 + len > LISTED_CHARS) {
+            return format!("{out} … and {} more", names.len() - i);
+        }
+        if i > 0 {
+            out.push_str(", ");
+            chars += 2;
+        }
+        out.push_str(&name);
+        chars += len;
+    }
+    out
 }
 
 /// Reads every `*.csv` and `*.npy` file of a folder, sorted by file name, keeping only the
@@ -186,12 +235,8 @@ fn kept(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Ve
             .collect());
     };
     if let Some(absent) = wanted.iter().find(|w| !columns.contains(w)) {
-        let mut available = columns
-            .iter()
-            .filter(|c| !c.is_empty())
-            .cloned()
-            .collect::<Vec<_>>()
-            .join(", ");
+        let named: Vec<&String> = columns.iter().filter(|c| !c.is_empty()).collect();
+        let mut available = listed(&named);
         // One column whose name holds another separator: the file is not comma-separated.
         if let [only] = columns {
             let other = if only.contains(';') {
@@ -201,7 +246,8 @@ fn kept(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Ve
             };
             if let Some(other) = other {
                 available = format!(
-                    "`{only}`, one column: is it separated by {other}? tandem reads commas"
+                    "`{}`, one column: is it separated by {other}? tandem reads commas",
+                    shown(only)
                 );
             }
         }
@@ -246,10 +292,12 @@ fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
         return Err(csv_err("no header row".into()));
     }
     // A second column of one name would go unread (a lookup finds the first): say so instead.
+    let mut first = std::collections::HashMap::with_capacity(columns.len());
     for (j, name) in columns.iter().enumerate().filter(|(_, c)| !c.is_empty()) {
-        if let Some(i) = columns[..j].iter().position(|c| c == name) {
+        if let Some(i) = first.insert(name.as_str(), j) {
             return Err(csv_err(format!(
-                "header: column `{name}` is named twice (columns {} and {})",
+                "header: column `{}` is named twice (columns {} and {})",
+                shown(name),
                 i + 1,
                 j + 1
             )));
@@ -321,7 +369,7 @@ fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -
     let value_err = |message: String| Error::Value {
         path: path.to_path_buf(),
         at: format!("row {row}"),
-        column: column.to_string(),
+        column: shown(column),
         message,
     };
     let cell = cell.trim();
@@ -333,9 +381,9 @@ fn parse_cell(cell: &str, cells: Cells, path: &Path, row: usize, column: &str) -
     }
     let v: f64 = cell
         .parse()
-        .map_err(|_| value_err(format!("`{cell}` is not a number")))?;
+        .map_err(|_| value_err(format!("`{}` is not a number", shown(cell))))?;
     if !v.is_finite() {
-        return Err(value_err(format!("`{cell}` is not finite")));
+        return Err(value_err(format!("`{}` is not finite", shown(cell))));
     }
     Ok(v)
 }
@@ -855,6 +903,94 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("c.csv: row 3: 2 fields"), "{e}");
+    }
+
+    /// Asserts `e` is short and holds no control character (a terminal would act on it).
+    fn short_and_printable(e: &str) {
+        assert!(
+            e.chars().count() < 600,
+            "{} chars: {e:.2000}",
+            e.chars().count()
+        );
+        assert!(!e.chars().any(char::is_control), "{e:?}");
+    }
+
+    #[test]
+    fn a_missing_column_error_lists_a_large_header_short() {
+        let dir = tempfile::tempdir().unwrap();
+        let x = names(&["x"]);
+        let err = |name: &str, text: &str| {
+            let p = file(dir.path(), name, text);
+            read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &x)
+                .unwrap_err()
+                .to_string()
+        };
+        let header: Vec<String> = (0..1000).map(|i| format!("c{i}")).collect();
+        let e = err("wide.csv", &format!("{}\n", header.join(",")));
+        short_and_printable(&e);
+        assert!(
+            e.contains("missing column `x` (the file has: c0, c1, c2,"),
+            "{e}"
+        );
+        assert!(e.contains("c19 … and 980 more)"), "{e}");
+        // Long names: cut to a few hundred characters, however few the names.
+        let long: Vec<String> = (0..5).map(|i| format!("{i}{}", "n".repeat(200))).collect();
+        let e = err("long.csv", &format!("{}\n", long.join(",")));
+        short_and_printable(&e);
+        assert!(e.contains("more)"), "{e}");
+        // A file with no line break, as a binary file may be: one huge column.
+        let e = err("one.csv", &"a".repeat(100_000));
+        short_and_printable(&e);
+        let e = err("semi.csv", &"a;".repeat(50_000));
+        short_and_printable(&e);
+        assert!(e.contains("separated by `;`"), "{e}");
+    }
+
+    #[test]
+    fn names_and_cells_in_errors_have_control_characters_escaped() {
+        let dir = tempfile::tempdir().unwrap();
+        let x = names(&["x"]);
+        let p = file(dir.path(), "nul.csv", "a\0b,c\u{1b}[31m,y\n1,2,3\n");
+        let e = read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &x)
+            .unwrap_err()
+            .to_string();
+        short_and_printable(&e);
+        assert!(e.contains(r"a\u{0}b, c\u{1b}[31m, y"), "{e}");
+        let err = |name: &str, text: &str| {
+            let p = file(dir.path(), name, text);
+            read_csv(&p, Cells::Required).unwrap_err().to_string()
+        };
+        let e = err("twice.csv", "\0\u{7},y,\0\u{7}\n");
+        short_and_printable(&e);
+        assert!(e.contains(r"column `\u{0}\u{7}` is named twice"), "{e}");
+        let e = err("twice-long.csv", &format!("{0},{0}\n", "n".repeat(100_000)));
+        short_and_printable(&e);
+        let e = err("cell.csv", "x\u{7},y\n\u{1b}[2J,1\n");
+        short_and_printable(&e);
+        assert!(
+            e.contains(r"column `x\u{7}`") && e.contains(r"`\u{1b}[2J`"),
+            "{e}"
+        );
+        let e = err(
+            "long-cell.csv",
+            &format!("x\n{}\n", "9".repeat(10_000) + "z"),
+        );
+        short_and_printable(&e);
+    }
+
+    #[test]
+    fn a_wide_header_is_checked_for_a_name_twice() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut header: Vec<String> = (0..50_000).map(|i| format!("c{i}")).collect();
+        header.push("c7".into());
+        let p = file(dir.path(), "wide.csv", &format!("{}\n", header.join(",")));
+        // The check is a map now, not each name against every other (26 s in a debug build
+        // at this width); its message is the same. Not timed here: speed is not a test.
+        let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
+        assert!(
+            e.contains("column `c7` is named twice (columns 8 and 50001)"),
+            "{e}"
+        );
     }
 
     #[test]

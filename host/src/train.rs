@@ -26,7 +26,7 @@ pub(crate) fn columns(demo: &Demo, config: &Config) -> Result<Columns> {
                     demo.column(c).ok_or_else(|| Error::MissingColumn {
                         path: demo.origin().into(),
                         column: c.clone(),
-                        available: demo.columns.join(", "),
+                        available: crate::io::listed(&demo.columns),
                     })
                 })
                 .collect::<Result<Vec<_>>>()
@@ -283,6 +283,41 @@ fn check_noise(config: &Config, params: &Params<f64>, range: &Range) -> Result<(
     };
     finite("noise.phase", config.noise.phase)?;
     finite("filter.gate", config.filter.gate)?;
+    if config.filter.gate > 0.0 && range.zero(config.filter.gate) {
+        return refuse(format!(
+            "filter.gate = {} is 0 in an {} model; a gate must be positive (or 0 for none)",
+            sci(config.filter.gate),
+            range.scalar
+        ));
+    }
+    // The bounds are the config's factors times the demos' own phase velocities.
+    for (key, factor, bound, which) in [
+        (
+            "filter.phase_velocity_min",
+            config.filter.phase_velocity_min,
+            params.phase_velocity_min,
+            "smallest",
+        ),
+        (
+            "filter.phase_velocity_max",
+            config.filter.phase_velocity_max,
+            params.phase_velocity_max,
+            "largest",
+        ),
+    ] {
+        let problem = if !range.finite(bound) {
+            format!("beyond {}", range.describe_finite())
+        } else if bound > 0.0 && range.zero(bound) {
+            format!("which is 0 in an {} model", range.scalar)
+        } else {
+            continue;
+        };
+        return refuse(format!(
+            "{key} = {} gives a {which} phase velocity of {} per sample, {problem}",
+            sci(factor),
+            sci(bound)
+        ));
+    }
     let sd = params.noise.phase_velocity;
     if !range.finite(sd) {
         return refuse(format!(
@@ -508,6 +543,19 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
             only.origin()
         )));
     }
+    if let [first, rest @ ..] = states.as_slice() {
+        if rest.iter().all(|x| x == first) {
+            return Err(Error::Training(format!(
+                "{} demos ({}, {}{}) give the same fitted state: copies of one demo? The \
+                 filter's ensemble is made of the demos and members drawn from their spread, \
+                 which copies do not have; train on at least 2 that differ",
+                demos.len(),
+                demos[0].origin(),
+                demos[1].origin(),
+                if demos.len() > 2 { ", …" } else { "" }
+            )));
+        }
+    }
     let (mean, cov) = mean_and_covariance(&states);
     let e = config.ensemble.unwrap_or(demos.len()).max(2);
     let mut ensemble = initial_ensemble(&states, &mean, &cov, e, config.seed)?;
@@ -667,6 +715,60 @@ mod tests {
         );
         assert!(text.contains(&data.train[0].origin()), "{text}");
         train(&data.train[..2], &config).unwrap();
+    }
+
+    #[test]
+    fn copies_of_one_demo_are_refused_as_one_demo_is() {
+        // Three copies of one file trained without a word (members a rounding apart); `tandem
+        // infer` then blamed the input's units for the collapsed updates.
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let mut copies = vec![data.train[0].clone(); 3];
+        for (i, d) in copies.iter_mut().enumerate() {
+            d.name = format!("copy{i}");
+        }
+        let Err(err) = train(&copies, &config) else {
+            panic!("copies trained");
+        };
+        let text = err.to_string();
+        assert!(
+            text.contains("3 demos") && text.contains("copy0") && text.contains("copy1"),
+            "{text}"
+        );
+        assert!(text.contains("the same"), "{text}");
+        // One that differs is enough.
+        copies[2] = data.train[1].clone();
+        train(&copies, &config).unwrap();
+    }
+
+    #[test]
+    fn a_gate_or_phase_velocity_bound_the_scalar_cannot_take_names_its_key() {
+        // They had given `training: encode: model parameter out of range`, naming no key.
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        type Set = fn(&mut Config);
+        let cases: [(Set, &str); 3] = [
+            (
+                |c| c.filter.gate = 1e-46,
+                "filter.gate = 1e-46 is 0 in an f32 model",
+            ),
+            (
+                |c| c.filter.phase_velocity_max = 1e300,
+                "filter.phase_velocity_max = 1e300 gives a largest phase velocity of",
+            ),
+            (
+                |c| c.filter.phase_velocity_min = 1e-60,
+                "filter.phase_velocity_min = 1e-60 gives a smallest phase velocity of",
+            ),
+        ];
+        for (set, needle) in cases {
+            let mut config = Config::built_in("handwriting").unwrap();
+            set(&mut config);
+            let Err(err) = train(&data.train, &config) else {
+                panic!("trained: {needle}");
+            };
+            let text = err.to_string();
+            assert!(text.contains(needle), "`{needle}` not in: {text}");
+        }
     }
 
     #[test]

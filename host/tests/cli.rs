@@ -154,9 +154,13 @@ fn status_counts(csv: &str) -> std::collections::BTreeMap<String, usize> {
 #[test]
 fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
     let dir = tempfile::tempdir().unwrap();
-    // Identical constant demos: every member predicts the same observation, so each update is
-    // refused as a collapsed ensemble although every sample is present.
-    train_xy(dir.path(), &vec![vec![(0.5, 0.2); 40]; 4]);
+    // Demos constant and identical in the observed dof (the task dof tells them apart, as
+    // copies of one demo are refused): every member predicts the same observation, so each
+    // update is refused as a collapsed ensemble although every sample is present.
+    let demos: Vec<Vec<(f64, f64)>> = (0..4)
+        .map(|i| vec![(0.5, 0.2 + 0.1 * i as f64); 40])
+        .collect();
+    train_xy(dir.path(), &demos);
     let input = dir.path().join("in.csv");
     write_xy(&input, &reaches(1, 40)[0]);
     let out = infer_xy(dir.path(), "in.csv", &[]);
@@ -234,6 +238,76 @@ fn eval_refuses_a_test_demo_without_samples_and_a_split_of_too_few_demos() {
         &["eval", "--config", "xy.toml", "--train", "four"],
     );
     assert_fails(&out, 1, &["four: 4 demos", "at least 5", "--test"]);
+}
+
+#[test]
+fn eval_refuses_a_json_file_that_is_one_of_the_reports_files() {
+    // --json r/report.md --report r: the report had overwritten the JSON without a word (and
+    // r/lmo-order.svg was deleted as a stale figure after the JSON was written there).
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(dir.path(), "train", &reaches(5, 30));
+    write_folder(dir.path(), "test", &reaches(1, 30));
+    std::fs::create_dir(dir.path().join("r")).unwrap();
+    for name in ["report.md", "lmo-order.svg", "./task.svg"] {
+        let json = format!("r/{name}");
+        let out = tandem_in(
+            dir.path(),
+            &[
+                "eval", "--config", "xy.toml", "--train", "train", "--test", "test", "--json",
+                &json, "--report", "r",
+            ],
+        );
+        let file = name.trim_start_matches("./");
+        assert_fails(
+            &out,
+            1,
+            &[&format!(
+                "--json is the report's {file} (--report r); give another file"
+            )],
+        );
+        assert!(stdout(&out).is_empty());
+        assert!(!dir.path().join("r").join(file).exists());
+    }
+    // Another name in the report's folder is fine.
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "eval",
+            "--config",
+            "xy.toml",
+            "--train",
+            "train",
+            "--test",
+            "test",
+            "--json",
+            "r/figures.json",
+            "--report",
+            "r",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(dir.path().join("r/figures.json").exists());
+    assert!(dir.path().join("r/report.md").exists());
+}
+
+#[test]
+fn eval_refuses_a_test_demo_of_one_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(dir.path(), "train", &reaches(5, 30));
+    write_folder(
+        dir.path(),
+        "test",
+        &[reaches(1, 30)[0].clone(), vec![(0.1, 0.9)]],
+    );
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "eval", "--config", "xy.toml", "--train", "train", "--test", "test",
+        ],
+    );
+    assert_fails(&out, 1, &["d1.csv: 1 sample: a test demo needs at least 2"]);
 }
 
 #[test]
