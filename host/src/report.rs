@@ -375,7 +375,20 @@ fn markdown_text(text: &str) -> String {
 /// [`Error::Output`] when `dir` is a file (or anything else that is not a folder), or it or
 /// the folder it would be made in cannot take files.
 pub fn check_dir(dir: &Path) -> Result<()> {
-    crate::io::check_out_folder(dir, "the report")
+    crate::io::check_out_folder(dir, "the report")?;
+    // Found here, not after the evaluation with half the figures written.
+    for name in FILES {
+        let path = dir.join(name);
+        if path.is_dir() {
+            return Err(Error::Output {
+                path,
+                message: "is a folder: the report writes (or removes) a file of that name; \
+                          move it, or give another --report"
+                    .into(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Writes `report.md` and its SVG figures into `dir` (created if missing); returns the path of

@@ -292,6 +292,37 @@ fn eval_refuses_a_json_file_that_is_one_of_the_reports_files() {
 }
 
 #[test]
+fn a_folder_where_the_report_or_dataset_writes_a_file_is_refused_before_the_work() {
+    // rep/phase.svg a folder: the whole evaluation ran, then two figures were written and the
+    // third failed ("Is a directory"); D/test/handwriting-000.csv a folder: every train demo
+    // was written and no test set.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(d, "train", &reaches(5, 30));
+    write_folder(d, "test", &reaches(1, 30));
+    for name in ["phase.svg", "report.md"] {
+        let rep = d.join(format!("rep-{name}"));
+        std::fs::create_dir_all(rep.join(name)).unwrap();
+        let flag = format!("rep-{name}");
+        let out = tandem_in(
+            d,
+            &[
+                "eval", "--config", "xy.toml", "--train", "train", "--test", "test", "--report",
+                &flag,
+            ],
+        );
+        assert_fails(&out, 1, &[&format!("{flag}/{name}: is a folder")]);
+        assert!(stdout(&out).is_empty(), "the evaluation ran");
+        assert_eq!(std::fs::read_dir(&rep).unwrap().count(), 1, "files written");
+    }
+    std::fs::create_dir_all(d.join("D/test/handwriting-000.csv")).unwrap();
+    let out = tandem_in(d, &["dataset", "handwriting", "--out", "D"]);
+    assert_fails(&out, 1, &["handwriting-000.csv: is a folder"]);
+    assert!(!d.join("D/train").exists(), "train demos written");
+}
+
+#[test]
 fn eval_refuses_a_test_demo_of_one_sample() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();

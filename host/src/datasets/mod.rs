@@ -161,6 +161,16 @@ pub fn check_out(name: &str, dir: &Path) -> Result<()> {
         for entry in fs::read_dir(&folder).map_err(crate::error::io(&folder))? {
             let entry = entry.map_err(crate::error::io(&folder))?;
             let file = entry.file_name().to_string_lossy().into_owned();
+            // Found here, not after the train demos are written.
+            if is_own_demo(name, &file) && entry.path().is_dir() {
+                return Err(Error::Output {
+                    path: entry.path(),
+                    message: format!(
+                        "is a folder where {name} writes a demo file; move it, or give another \
+                         --out"
+                    ),
+                });
+            }
             if crate::io::is_demo_file(&entry.path()) && !is_own_demo(name, &file) {
                 foreign.push(file);
             }
