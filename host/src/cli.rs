@@ -803,10 +803,21 @@ pub struct BenchFigures {
     /// observations, µs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ekf_step_us: Option<f64>,
-    /// `ekf_step_us / step_us`.
+    /// `ekf_step_us / step_us`: the two medians were taken one after the other, so a drift of
+    /// the machine's speed between them moves it (5.1× to 10.9× at `iiwa` on one machine in one
+    /// session).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ekf_ratio: Option<f64>,
+    /// With `--ekf`: the EKF's time over the EnKF's, paired: the median over
+    /// [`PAIRED_ROUNDS`] rounds of the ratio of the two medians, each round timing one pass of
+    /// both over the same observations in turn (which goes first alternates). The steadier
+    /// figure where the machine's speed drifts.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ekf_ratio_paired: Option<f64>,
 }
+
+/// Rounds of `tandem bench --ekf`'s paired ratio ([`BenchFigures::ekf_ratio_paired`]).
+pub const PAIRED_ROUNDS: usize = 21;
 
 /// The most steps `tandem bench` times: their times are kept (8 bytes a step) for the median,
 /// and 10 million steps of the `iiwa` size take minutes.
@@ -859,10 +870,11 @@ pub fn bench(
         (None, None) => return Err(Error::Usage("give --model or --config".into())),
     };
     let file = ModelFile::from_bytes(bytes, Path::new("<bench>"))?;
+    let ekf_model = trained.as_ref().filter(|_| ekf_steps.is_some());
     let (mut figures, rows) = if file.header.scalar == 8 {
-        bench_in::<f64>(&file, steps, rate)?
+        bench_in::<f64>(&file, steps, rate, ekf_model)?
     } else {
-        bench_in::<f32>(&file, steps, rate)?
+        bench_in::<f32>(&file, steps, rate, ekf_model)?
     };
     if let (Some(ekf_steps), Some(model)) = (ekf_steps, &trained) {
         let mut ekf = crate::baselines::Ekf::new(model)?;
@@ -885,11 +897,13 @@ pub fn bench(
     Ok(figures)
 }
 
-/// The filter's figures, and the observations it was timed on (in f64, exactly).
+/// The filter's figures, and the observations it was timed on (in f64, exactly); with `ekf`,
+/// the paired ratio against the EKF of that model.
 fn bench_in<T: Real>(
     file: &ModelFile,
     steps: usize,
     rate: f64,
+    ekf: Option<&crate::Model>,
 ) -> Result<(BenchFigures, Vec<Vec<f64>>)> {
     let path = Path::new("<bench>");
     let mut filter: HostFilter<T> = file.filter(path)?;
@@ -918,6 +932,49 @@ fn bench_in<T: Real>(
         },
     )?;
     let step_us = percentile(&times, 50);
+    let wide: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| r.iter().map(|v| v.to_f64()).collect())
+        .collect();
+    let mut paired = None;
+    if let Some(model) = ekf {
+        // One pass of each over the rows from a fresh start (untimed), in turn.
+        let mut ratios = Vec::with_capacity(PAIRED_ROUNDS);
+        for round in 0..PAIRED_ROUNDS {
+            let mut enkf_us = 0.0;
+            let mut ekf_us = 0.0;
+            for side in [round % 2, 1 - round % 2] {
+                if side == 0 {
+                    let mut f: HostFilter<T> = file.filter(path)?;
+                    let t = time_steps(
+                        rows.len(),
+                        &rows,
+                        &mut f,
+                        |_| Ok(()),
+                        |f, row| {
+                            std::hint::black_box(&f.step(Some(row)));
+                        },
+                    )?;
+                    enkf_us = percentile(&t, 50);
+                } else {
+                    let mut e = crate::baselines::Ekf::new(model)?;
+                    let t = time_steps(
+                        wide.len(),
+                        &wide,
+                        &mut e,
+                        |_| Ok(()),
+                        |e, row| {
+                            std::hint::black_box(e.step(Some(row)));
+                        },
+                    )?;
+                    ekf_us = percentile(&t, 50);
+                }
+            }
+            ratios.push(ekf_us / enkf_us);
+        }
+        ratios.sort_by(f64::total_cmp);
+        paired = Some(percentile(&ratios, 50));
+    }
     let h = &file.header;
     let figures = BenchFigures {
         n: h.n as usize,
@@ -930,12 +987,9 @@ fn bench_in<T: Real>(
         budget_share: step_us / (1e6 / rate),
         ekf_step_us: None,
         ekf_ratio: None,
+        ekf_ratio_paired: paired,
     };
-    let rows = rows
-        .iter()
-        .map(|r| r.iter().map(|v| v.to_f64()).collect())
-        .collect();
-    Ok((figures, rows))
+    Ok((figures, wide))
 }
 
 /// Times `steps` calls of `step` on `rows` in turn, restarting the filter (untimed) after the

@@ -267,6 +267,13 @@ fn run(args: Args) -> anyhow::Result<()> {
                     "EKF (f64, same model and observations): median step {ekf_us:.2} µs; the EnKF step is {ratio:.1}x faster"
                 )?;
             }
+            if let Some(paired) = f.ekf_ratio_paired {
+                writeln!(
+                    out,
+                    "paired: the EnKF step is {paired:.1}x faster (median over {} rounds, each timing one pass of both over the same observations in turn: steadier where the machine's speed drifts)",
+                    cli::PAIRED_ROUNDS
+                )?;
+            }
             if let Some(path) = json {
                 tandem_host::io::write_atomic(&path, serde_json::to_string_pretty(&f)?.as_bytes())?;
             }

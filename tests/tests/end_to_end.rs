@@ -309,6 +309,8 @@ fn bench_reports_the_models_sizes_and_the_ekf_on_the_same_model() {
     assert!(f.step_us > 0.0 && f.step_us <= f.step_us_p90);
     let (ekf, ratio) = (f.ekf_step_us.expect("ekf"), f.ekf_ratio.expect("ratio"));
     assert!(ekf > 0.0 && (ratio - ekf / f.step_us).abs() < 1e-12);
+    let paired = f.ekf_ratio_paired.expect("paired ratio");
+    assert!(paired.is_finite() && paired > 0.0, "{paired}");
 
     // A model file has no training covariance: --ekf is refused, and plain timing works.
     let dir = tempfile::tempdir().expect("tempdir");
