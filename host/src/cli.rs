@@ -642,7 +642,13 @@ pub fn check_eval_outputs(
     }
     if let Some(path) = json {
         refuse_input(path, "--json", "file", &inputs)?;
-        check_out_file(path, "the JSON figures")?;
+        // In the report's folder, not there yet: the report creates it (checked below) and
+        // the JSON is written after the report.
+        let in_new_report =
+            report.is_some_and(|dir| !dir.exists() && path.parent().is_some_and(|p| p == dir));
+        if !in_new_report {
+            check_out_file(path, "the JSON figures")?;
+        }
     }
     if let Some(dir) = report {
         let given = format!("the report file of --report {}", dir.display());

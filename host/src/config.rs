@@ -371,6 +371,23 @@ impl Config {
                     s.columns.len()
                 ));
             }
+            // CSV headers are read trimmed: such a name would never match one.
+            for (i, c) in s.columns.iter().enumerate() {
+                if c.is_empty() {
+                    return Err(format!(
+                        "{at}: column {} is named `` (empty): no CSV header names it",
+                        i + 1
+                    ));
+                }
+                if c.trim() != c {
+                    return Err(format!(
+                        "{at}: column `{}` has spaces around it: CSV headers are read trimmed, \
+                         so no header would match it; write `{}`",
+                        c.escape_debug(),
+                        c.trim().escape_debug()
+                    ));
+                }
+            }
             if let Some((i, j)) = first_repeat(&s.columns) {
                 return Err(format!(
                     "{at}: column `{}` is named twice (columns {} and {})",
@@ -906,6 +923,27 @@ mod tests {
         for (from, to, message) in cases {
             let err = with(from, to).unwrap_err().to_string();
             assert_eq!(err, format!("test.toml: {message}"), "{to}");
+        }
+    }
+
+    #[test]
+    fn a_column_name_no_csv_header_can_match_is_refused() {
+        // CSV headers are read trimmed: " ee_x" never matched (`missing column ` ee_x``), and
+        // "" matched the unnamed column of a trailing comma, then failed on its empty cells.
+        let cases = [
+            ("\" ee_x\"", "column ` ee_x` has spaces around it"),
+            ("\"ee_x\\t\"", "column `ee_x\\t` has spaces around it"),
+            ("\"\"", "column 1 is named `` (empty)"),
+        ];
+        for (name, message) in cases {
+            let to = format!("columns = [{name}, \"ee_y\", \"ee_z\"]");
+            let err = with("columns = [\"ee_x\", \"ee_y\", \"ee_z\"]", &to)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.starts_with("test.toml: space 2 (`end-effector`): ") && err.contains(message),
+                "`{message}` not in: {err}"
+            );
         }
     }
 

@@ -88,8 +88,9 @@ enum Command {
         /// `fcst phase` columns: O(T²) per demo.
         #[arg(long)]
         forecast: bool,
-        /// Seed of a generated dataset.
-        #[arg(long, default_value_t = tandem_host::datasets::DEFAULT_SEED)]
+        /// Seed of a generated dataset (not with --train: demos read from folders are not
+        /// generated).
+        #[arg(long, default_value_t = tandem_host::datasets::DEFAULT_SEED, conflicts_with = "train")]
         seed: u64,
     },
     /// Write a built-in synthetic dataset as CSV files (DIR/train, DIR/test).
@@ -218,13 +219,14 @@ fn run(args: Args) -> anyhow::Result<()> {
             let config = loaded;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
             write!(out, "{}", tandem_host::eval::table(&eval))?;
-            if let Some(path) = json {
-                let text = serde_json::to_string_pretty(&eval)?;
-                tandem_host::io::write_atomic(&path, text.as_bytes())?;
-            }
+            // The report first: it creates its folder, where the JSON may go.
             if let Some(dir) = report {
                 let path = tandem_host::report::write(&eval, &dir, "")?;
                 writeln!(out, "report: {}", path.display())?;
+            }
+            if let Some(path) = json {
+                let text = serde_json::to_string_pretty(&eval)?;
+                tandem_host::io::write_atomic(&path, text.as_bytes())?;
             }
         }
         Command::Dataset {

@@ -249,15 +249,17 @@ fn eval_refuses_a_json_file_that_is_one_of_the_reports_files() {
     write_folder(dir.path(), "train", &reaches(5, 30));
     write_folder(dir.path(), "test", &reaches(1, 30));
     std::fs::create_dir(dir.path().join("r")).unwrap();
-    for name in ["report.md", "lmo-order.svg", "./task.svg"] {
-        let json = format!("r/{name}");
-        let out = tandem_in(
+    let eval = |json: &str, report: &str| {
+        tandem_in(
             dir.path(),
             &[
                 "eval", "--config", "xy.toml", "--train", "train", "--test", "test", "--json",
-                &json, "--report", "r",
+                json, "--report", report,
             ],
-        );
+        )
+    };
+    for name in ["report.md", "lmo-order.svg", "./task.svg"] {
+        let out = eval(&format!("r/{name}"), "r");
         let file = name.trim_start_matches("./");
         assert_fails(
             &out,
@@ -269,26 +271,14 @@ fn eval_refuses_a_json_file_that_is_one_of_the_reports_files() {
         assert!(stdout(&out).is_empty());
         assert!(!dir.path().join("r").join(file).exists());
     }
-    // Another name in the report's folder is fine.
-    let out = tandem_in(
-        dir.path(),
-        &[
-            "eval",
-            "--config",
-            "xy.toml",
-            "--train",
-            "train",
-            "--test",
-            "test",
-            "--json",
-            "r/figures.json",
-            "--report",
-            "r",
-        ],
-    );
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    assert!(dir.path().join("r/figures.json").exists());
-    assert!(dir.path().join("r/report.md").exists());
+    // Another name in the report's folder is fine, also in one that is not there yet (the
+    // report creates it).
+    for report in ["r", "new"] {
+        let out = eval(&format!("{report}/figures.json"), report);
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        assert!(dir.path().join(report).join("figures.json").exists());
+        assert!(dir.path().join(report).join("report.md").exists());
+    }
 }
 
 #[test]
@@ -320,6 +310,27 @@ fn a_folder_where_the_report_or_dataset_writes_a_file_is_refused_before_the_work
     let out = tandem_in(d, &["dataset", "handwriting", "--out", "D"]);
     assert_fails(&out, 1, &["handwriting-000.csv: is a folder"]);
     assert!(!d.join("D/train").exists(), "train demos written");
+}
+
+#[test]
+fn eval_refuses_a_seed_with_demo_folders() {
+    // --seed with --train had no effect, without a word.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(dir.path(), "train", &reaches(5, 30));
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "eval", "--config", "xy.toml", "--train", "train", "--seed", "5",
+        ],
+    );
+    assert_fails(&out, 2, &["--seed", "cannot be used with", "--train"]);
+    // The default seed is no conflict.
+    let out = tandem_in(
+        dir.path(),
+        &["eval", "--config", "xy.toml", "--train", "train"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
 
 #[test]
