@@ -291,6 +291,33 @@ impl Config {
     }
 
     fn validate(&self) -> std::result::Result<(), String> {
+        if self.name.is_empty() {
+            return Err(
+                "name is empty: it names the model in tables, reports and `tandem \
+                        inspect`"
+                    .into(),
+            );
+        }
+        // Printed to terminals as they are (column names may hold any character: the CSV
+        // writers quote them).
+        let control = |name: &str| name.chars().any(char::is_control);
+        let refuse = |at: String, name: &str| {
+            Err(format!(
+                "{at}name `{}` holds a control character: names are printed to terminals",
+                name.escape_debug()
+            ))
+        };
+        if control(&self.name) {
+            return refuse(String::new(), &self.name);
+        }
+        if let Some((i, s)) = self
+            .spaces
+            .iter()
+            .enumerate()
+            .find(|(_, s)| control(&s.name))
+        {
+            return refuse(format!("space {}: ", i + 1), &s.name);
+        }
         if self.spaces.is_empty() {
             return Err("at least one [[space]] is needed".into());
         }
@@ -944,6 +971,29 @@ mod tests {
                 err.starts_with("test.toml: space 2 (`end-effector`): ") && err.contains(message),
                 "`{message}` not in: {err}"
             );
+        }
+    }
+
+    #[test]
+    fn a_model_or_space_name_that_is_empty_or_holds_a_control_character_is_refused() {
+        // Taken: `tandem train` printed `model  -> r.tdm`, and `tandem inspect` wrote the
+        // control characters to the terminal as they were.
+        let cases = [
+            ("name = \"ur5\"", "name = \"\"", "name is empty"),
+            (
+                "name = \"ur5\"",
+                "name = \"ur\\u001b[2J5\"",
+                "name `ur\\u{1b}[2J5` holds a control character",
+            ),
+            (
+                "name = \"joints\"",
+                "name = \"joi\\nnts\"",
+                "space 3: name `joi\\nnts` holds a control character",
+            ),
+        ];
+        for (from, to, message) in cases {
+            let err = with(from, to).unwrap_err().to_string();
+            assert!(err.contains(message), "`{message}` not in: {err}");
         }
     }
 
