@@ -50,6 +50,20 @@ fn u32_at(b: &[u8], at: usize) -> Option<u32> {
     Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
 }
 
+/// Whether a file starting with `head` (its first [`HEADER_LEN`] bytes, or the whole file if
+/// shorter) is one [`read_header`] refuses as [`Error::Magic`] whatever follows: not this
+/// format's magic bytes, and no consistent length pair either (a model whose magic bytes alone
+/// are damaged is the checksum's to refuse). A host can then refuse a large foreign file
+/// without reading it all. False for a head shorter than [`HEADER_LEN`].
+pub fn is_foreign(head: &[u8]) -> bool {
+    let Some(header) = head.get(..HEADER_LEN) else {
+        return false;
+    };
+    let field = |at| u32_at(header, at);
+    let length_intact = matches!((field(8), field(12)), (Some(a), Some(b)) if a == !b);
+    !length_intact && header.get(..4) != Some(&MAGIC[..])
+}
+
 /// Reads and checks a model file's header and checksum without decoding the body: what a host
 /// needs to size its buffers.
 ///
@@ -69,7 +83,7 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
         if length_intact && total_len as usize > bytes.len() {
             return Err(Error::Truncated);
         }
-        if !length_intact && header.get(..4) != Some(&MAGIC[..]) {
+        if is_foreign(header) {
             return Err(Error::Magic);
         }
         return Err(Error::Checksum);

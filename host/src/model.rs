@@ -234,7 +234,34 @@ impl ModelFile {
     /// # Errors
     /// [`Error::Io`], [`Error::Model`] with the decoder's reason, [`Error::Metadata`].
     pub fn read(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(crate::error::io(path))?;
+        let file = std::fs::File::open(path).map_err(crate::error::io(path))?;
+        Self::read_from(file, path)
+    }
+
+    /// As [`ModelFile::read`], from `reader`. A file whose header is not a model's is refused
+    /// from its first [`model::HEADER_LEN`] bytes, without reading the rest
+    /// ([`model::is_foreign`]).
+    ///
+    /// # Errors
+    /// As [`ModelFile::read`].
+    pub fn read_from(mut reader: impl std::io::Read, path: &Path) -> Result<Self> {
+        use std::io::Read as _;
+        let mut bytes = Vec::new();
+        let head = model::HEADER_LEN as u64;
+        reader
+            .by_ref()
+            .take(head)
+            .read_to_end(&mut bytes)
+            .map_err(crate::error::io(path))?;
+        if model::is_foreign(&bytes) {
+            return Err(Error::Model {
+                path: path.to_path_buf(),
+                source: tandem_core::Error::Magic,
+            });
+        }
+        reader
+            .read_to_end(&mut bytes)
+            .map_err(crate::error::io(path))?;
         Self::from_bytes(bytes, path)
     }
 
@@ -327,6 +354,64 @@ impl ModelFile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Gives `bytes`, then fails every read: a file whose rest must not be read.
+    struct HeaderOnly(std::io::Cursor<Vec<u8>>);
+
+    impl std::io::Read for HeaderOnly {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            match self.0.read(buf)? {
+                0 => Err(std::io::Error::other("read past the header")),
+                n => Ok(n),
+            }
+        }
+    }
+
+    #[test]
+    fn a_foreign_file_is_refused_from_its_header_without_reading_the_rest() {
+        // A 2 GB file that is not a model had been read whole (2.1 GB of memory, 12 s) to say
+        // "bad magic bytes".
+        let path = Path::new("big.bin");
+        let foreign = HeaderOnly(std::io::Cursor::new(vec![
+            0x42;
+            tandem_core::model::HEADER_LEN
+        ]));
+        let err = ModelFile::read_from(foreign, path).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::Model {
+                    source: tandem_core::Error::Magic,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        // A model is read whole, as before.
+        let config = Config::built_in("handwriting").unwrap();
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let bytes = crate::train::train(&data.train, &config)
+            .unwrap()
+            .file_bytes()
+            .unwrap();
+        let file = ModelFile::read_from(std::io::Cursor::new(bytes.clone()), path).unwrap();
+        assert_eq!(file.bytes, bytes);
+        // A model whose magic bytes are damaged but not its length reads whole, and is the
+        // checksum's to refuse, as before.
+        let mut damaged = bytes;
+        damaged[0] ^= 1;
+        let err = ModelFile::read_from(std::io::Cursor::new(damaged), path).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::Model {
+                    source: tandem_core::Error::Checksum,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
 
     #[test]
     fn metadata_that_does_not_fit_the_layout_is_refused() {
