@@ -716,12 +716,7 @@ fn add_deviations<T: Real>(
         let rows = cov.iter_mut().zip(cov_star.iter_mut());
         let factors = rows.zip(u.iter().zip(&v)).take(dj);
         // A loop of its own per width, as in `Moments::add`.
-        let width = if dj <= MAX_DOFS / 2 {
-            MAX_DOFS / 2
-        } else {
-            MAX_DOFS
-        };
-        if width == MAX_DOFS / 2 {
+        if dj <= MAX_DOFS / 2 {
             for ((c, s), (&a, &b)) in factors {
                 let sums = c.iter_mut().zip(s.iter_mut());
                 for ((c, s), (&uj, &vj)) in sums.zip(u.iter().zip(&v)).take(MAX_DOFS / 2) {

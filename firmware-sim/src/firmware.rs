@@ -258,13 +258,11 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
         }
         self.ingest(k, now, devices);
         let (sample, stale) = self.queue.take_latest();
-        if self.filter.is_err() {
+        let Ok(filter) = &mut self.filter else {
+            // The safe state: no command, a stop the drives refused asked for again.
             if self.stop_pending {
                 self.stop(k, devices);
             }
-            return None;
-        }
-        let Ok(filter) = &mut self.filter else {
             return None;
         };
         let counters = &mut self.counters;

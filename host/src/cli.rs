@@ -876,41 +876,22 @@ pub fn bench(
         (None, None) => return Err(Error::Usage("give --model or --config".into())),
     };
     let file = ModelFile::from_bytes(bytes, Path::new("<bench>"))?;
-    let ekf_model = trained.as_ref().filter(|_| ekf_steps.is_some());
-    let (mut figures, rows) = if file.header.scalar == 8 {
-        bench_in::<f64>(&file, steps, rate, ekf_model)?
+    let ekf = trained.as_ref().zip(ekf_steps);
+    if file.header.scalar == 8 {
+        bench_in::<f64>(&file, steps, rate, ekf)
     } else {
-        bench_in::<f32>(&file, steps, rate, ekf_model)?
-    };
-    if let (Some(ekf_steps), Some(model)) = (ekf_steps, &trained) {
-        let mut ekf = crate::baselines::Ekf::new(model)?;
-        let times = time_steps(
-            ekf_steps,
-            &rows,
-            &mut ekf,
-            |ekf| {
-                *ekf = crate::baselines::Ekf::new(model)?;
-                Ok(())
-            },
-            |ekf, row| {
-                std::hint::black_box(ekf.step(Some(row)));
-            },
-        )?;
-        let ekf_us = percentile(&times, 50);
-        figures.ekf_step_us = Some(ekf_us);
-        figures.ekf_ratio = Some(ekf_us / figures.step_us);
+        bench_in::<f32>(&file, steps, rate, ekf)
     }
-    Ok(figures)
 }
 
-/// The filter's figures, and the observations it was timed on (in f64, exactly); with `ekf`,
-/// the paired ratio against the EKF of that model.
+/// The filter's figures; with `ekf` (a model and a step count), also the EKF of that model
+/// on the same observations (in f64, exactly), alone and paired with the filter.
 fn bench_in<T: Real>(
     file: &ModelFile,
     steps: usize,
     rate: f64,
-    ekf: Option<&crate::Model>,
-) -> Result<(BenchFigures, Vec<Vec<f64>>)> {
+    ekf: Option<(&crate::Model, usize)>,
+) -> Result<BenchFigures> {
     let path = Path::new("<bench>");
     let mut filter: HostFilter<T> = file.filter(path)?;
     // Observations: the ensemble-mean trajectory of the observed spaces over 400 samples.
@@ -938,48 +919,55 @@ fn bench_in<T: Real>(
         },
     )?;
     let step_us = percentile(&times, 50);
-    let wide: Vec<Vec<f64>> = rows
-        .iter()
-        .map(|r| r.iter().map(|v| v.to_f64()).collect())
-        .collect();
-    let mut paired = None;
-    if let Some(model) = ekf {
-        // One pass of each over the rows from a fresh start (untimed), in turn.
+    let (mut ekf_step_us, mut ekf_ratio_paired) = (None, None);
+    if let Some((model, ekf_steps)) = ekf {
+        let wide: Vec<Vec<f64>> = rows
+            .iter()
+            .map(|r| r.iter().map(|v| v.to_f64()).collect())
+            .collect();
+        let ekf_restart = |e: &mut crate::baselines::Ekf| {
+            *e = crate::baselines::Ekf::new(model)?;
+            Ok(())
+        };
+        let ekf_step = |e: &mut crate::baselines::Ekf, row: &Vec<f64>| {
+            std::hint::black_box(e.step(Some(row)));
+        };
+        let mut e = crate::baselines::Ekf::new(model)?;
+        let times = time_steps(ekf_steps, &wide, &mut e, ekf_restart, ekf_step)?;
+        ekf_step_us = Some(percentile(&times, 50));
+        // Paired: one pass of each over the rows from a fresh start (untimed), in turn, the
+        // first alternating; the median of the rounds' ratios.
+        let enkf_pass = || -> Result<f64> {
+            let mut f: HostFilter<T> = file.filter(path)?;
+            let t = time_steps(
+                rows.len(),
+                &rows,
+                &mut f,
+                |_| Ok(()),
+                |f, row| {
+                    std::hint::black_box(&f.step(Some(row)));
+                },
+            )?;
+            Ok(percentile(&t, 50))
+        };
+        let ekf_pass = || -> Result<f64> {
+            let mut e = crate::baselines::Ekf::new(model)?;
+            let t = time_steps(wide.len(), &wide, &mut e, |_| Ok(()), ekf_step)?;
+            Ok(percentile(&t, 50))
+        };
         let mut ratios = Vec::with_capacity(PAIRED_ROUNDS);
         for round in 0..PAIRED_ROUNDS {
-            let mut enkf_us = 0.0;
-            let mut ekf_us = 0.0;
-            for side in [round % 2, 1 - round % 2] {
-                if side == 0 {
-                    let mut f: HostFilter<T> = file.filter(path)?;
-                    let t = time_steps(
-                        rows.len(),
-                        &rows,
-                        &mut f,
-                        |_| Ok(()),
-                        |f, row| {
-                            std::hint::black_box(&f.step(Some(row)));
-                        },
-                    )?;
-                    enkf_us = percentile(&t, 50);
-                } else {
-                    let mut e = crate::baselines::Ekf::new(model)?;
-                    let t = time_steps(
-                        wide.len(),
-                        &wide,
-                        &mut e,
-                        |_| Ok(()),
-                        |e, row| {
-                            std::hint::black_box(e.step(Some(row)));
-                        },
-                    )?;
-                    ekf_us = percentile(&t, 50);
-                }
-            }
+            let (enkf_us, ekf_us) = if round % 2 == 0 {
+                let enkf_us = enkf_pass()?;
+                (enkf_us, ekf_pass()?)
+            } else {
+                let ekf_us = ekf_pass()?;
+                (enkf_pass()?, ekf_us)
+            };
             ratios.push(ekf_us / enkf_us);
         }
         ratios.sort_by(f64::total_cmp);
-        paired = Some(percentile(&ratios, 50));
+        ekf_ratio_paired = Some(percentile(&ratios, 50));
     }
     let h = &file.header;
     let figures = BenchFigures {
@@ -991,11 +979,11 @@ fn bench_in<T: Real>(
         step_us_p90: percentile(&times, 90),
         steps,
         budget_share: step_us / (1e6 / rate),
-        ekf_step_us: None,
-        ekf_ratio: None,
-        ekf_ratio_paired: paired,
+        ekf_step_us,
+        ekf_ratio: ekf_step_us.map(|us| us / step_us),
+        ekf_ratio_paired,
     };
-    Ok((figures, wide))
+    Ok(figures)
 }
 
 /// Times `steps` calls of `step` on `rows` in turn, restarting the filter (untimed) after the

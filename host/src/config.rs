@@ -293,9 +293,7 @@ impl Config {
     fn validate(&self) -> std::result::Result<(), String> {
         if self.name.is_empty() {
             return Err(
-                "name is empty: it names the model in tables, reports and `tandem \
-                        inspect`"
-                    .into(),
+                "name is empty: it names the model in tables, reports and `tandem inspect`".into(),
             );
         }
         // Printed to terminals as they are (column names may hold any character: the CSV
@@ -1138,9 +1136,7 @@ mod tests {
         // As `--config <(cat x.toml)` gives: /dev/fd/63, a pipe.
         let dir = tempfile::tempdir().unwrap();
         let fifo = dir.path().join("pipe.toml");
-        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
-        if !made.is_ok_and(|s| s.success()) {
-            eprintln!("no mkfifo here: test skipped");
+        if !crate::io::tests::made_fifo(&fifo) {
             return;
         }
         let writer = {

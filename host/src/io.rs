@@ -758,7 +758,7 @@ pub fn npy_bytes(rows: usize, cols: usize, values: &[f64]) -> Vec<u8> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn file(dir: &Path, name: &str, text: &str) -> PathBuf {
@@ -1210,15 +1210,25 @@ mod tests {
         assert_eq!(left, ["dangling.csv", "link.csv", "made.csv", "target.csv"]);
     }
 
+    /// Makes a FIFO at `path` with `mkfifo`; false (the test skipped, said on stderr) where
+    /// there is none.
+    #[cfg(unix)]
+    pub(crate) fn made_fifo(path: &Path) -> bool {
+        let made = std::process::Command::new("mkfifo").arg(path).status();
+        let ok = made.is_ok_and(|s| s.success());
+        if !ok {
+            eprintln!("no mkfifo here: test skipped");
+        }
+        ok
+    }
+
     #[cfg(unix)]
     #[test]
     fn a_write_to_a_fifo_goes_down_the_fifo() {
         use std::os::unix::fs::FileTypeExt;
         let dir = tempfile::tempdir().unwrap();
         let fifo = dir.path().join("pipe.csv");
-        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
-        if !made.is_ok_and(|s| s.success()) {
-            eprintln!("no mkfifo here: test skipped");
+        if !made_fifo(&fifo) {
             return;
         }
         let reader = {
