@@ -313,29 +313,18 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let inv_e = T::ONE / T::from_usize(e);
         let inv_e1 = T::ONE / T::from_usize(e - 1);
         let mut mean = [T::ZERO; MAX_DOFS];
-        for (d, mu) in mean.iter_mut().enumerate().take(m) {
-            let sum = innovations.iter().skip(d).step_by(m);
-            *mu = sum.fold(T::ZERO, |acc, &v| acc + v) * inv_e;
-        }
-        for h in innovations.chunks_exact_mut(m) {
-            for (d, (v, &mu)) in h.iter_mut().zip(&mean).enumerate() {
-                *v = if present(d) { *v - mu } else { T::ZERO };
-            }
-        }
-        // The lower triangle, mirrored: HA_i·HA_j and HA_j·HA_i are the same product.
         let mut s: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
-        for i in 0..m {
-            for j in 0..=i {
-                let products = innovations
-                    .chunks_exact(m)
-                    .map(|h| match (h.get(i), h.get(j)) {
-                        (Some(&di), Some(&dj)) => di * dj,
-                        _ => T::ZERO,
-                    });
-                let sum = products.fold(T::ZERO, |acc, p| acc + p);
-                s[i][j] = sum;
-                s[j][i] = sum;
-            }
+        #[cfg(not(target_arch = "arm"))]
+        let done = match m {
+            1 => innovation_sums::<T, 1>(innovations, mask, inv_e, &mut mean, &mut s),
+            2 => innovation_sums::<T, 2>(innovations, mask, inv_e, &mut mean, &mut s),
+            3 => innovation_sums::<T, 3>(innovations, mask, inv_e, &mut mean, &mut s),
+            _ => false,
+        };
+        #[cfg(target_arch = "arm")]
+        let done = false;
+        if !done {
+            innovation_sums_any(innovations, m, mask, inv_e, &mut mean, &mut s);
         }
         // S = HA HAᵀ/(E−1) + R; a missing dof's row and column become the identity's, so its
         // gain column is zero.
@@ -1052,6 +1041,98 @@ impl<T: Real> Moments<T> {
     }
 }
 
+/// The mean prediction h̄ (`mean`), the deviations HA in place of the predictions (0 for a
+/// dof not in `mask`) and the sums of S's products Σ HA_i HA_j (`s`, mirrored), for `m`
+/// observed dofs: each sum over the members in order in a register of its own, one pass per
+/// sum (as the board runs it).
+fn innovation_sums_any<T: Real>(
+    innovations: &mut [T],
+    m: usize,
+    mask: u32,
+    inv_e: T,
+    mean: &mut [T; MAX_DOFS],
+    s: &mut Square<T>,
+) {
+    // `clamp` would keep an assert (a panic path) in the image.
+    #[allow(clippy::manual_clamp)]
+    let m = m.max(1).min(MAX_DOFS);
+    let present = |d: usize| mask & (1 << d) != 0;
+    for (d, mu) in mean.iter_mut().enumerate().take(m) {
+        let sum = innovations.iter().skip(d).step_by(m);
+        *mu = sum.fold(T::ZERO, |acc, &v| acc + v) * inv_e;
+    }
+    for h in innovations.chunks_exact_mut(m) {
+        for (d, (v, &mu)) in h.iter_mut().zip(mean.iter()).enumerate() {
+            *v = if present(d) { *v - mu } else { T::ZERO };
+        }
+    }
+    // The lower triangle, mirrored: HA_i·HA_j and HA_j·HA_i are the same product.
+    for i in 0..m {
+        for j in 0..=i {
+            let products = innovations
+                .chunks_exact(m)
+                .map(|h| match (h.get(i), h.get(j)) {
+                    (Some(&di), Some(&dj)) => di * dj,
+                    _ => T::ZERO,
+                });
+            let sum = products.fold(T::ZERO, |acc, p| acc + p);
+            s[i][j] = sum;
+            s[j][i] = sum;
+        }
+    }
+}
+
+/// As [`innovation_sums_any`], the same sums bit for bit, for `M` observed dofs: one pass over
+/// the members for all `M` means and one for the deviations and all M(M+1)/2 products, rather
+/// than a pass per sum, whose one chain of dependent additions the CPU waits on (ur5: 0.985×
+/// the step time, `bench/ab.sh --together`). `false` (nothing written) when the buffer does
+/// not hold whole members of `M` values.
+#[cfg(not(target_arch = "arm"))]
+#[cfg_attr(not(debug_assertions), inline(always))]
+fn innovation_sums<T: Real, const M: usize>(
+    innovations: &mut [T],
+    mask: u32,
+    inv_e: T,
+    mean: &mut [T; MAX_DOFS],
+    s: &mut Square<T>,
+) -> bool {
+    if M == 0 || M > MAX_DOFS || innovations.len() % M != 0 {
+        return false;
+    }
+    let mut sums = [T::ZERO; M];
+    for h in innovations.chunks_exact(M) {
+        for (s, &v) in sums.iter_mut().zip(h) {
+            *s += v;
+        }
+    }
+    let mut mu = [T::ZERO; M];
+    for (d, (mu, &sum)) in mu.iter_mut().zip(&sums).enumerate() {
+        *mu = sum * inv_e;
+        mean[d] = *mu;
+    }
+    let present: [bool; M] = core::array::from_fn(|d| mask & (1 << d) != 0);
+    let mut products = [[T::ZERO; M]; M];
+    for h in innovations.chunks_exact_mut(M) {
+        let mut ha = [T::ZERO; M];
+        for (d, (v, a)) in h.iter_mut().zip(ha.iter_mut()).enumerate() {
+            *v = if present[d] { *v - mu[d] } else { T::ZERO };
+            *a = *v;
+        }
+        for i in 0..M {
+            for j in 0..=i {
+                products[i][j] += ha[i] * ha[j];
+            }
+        }
+    }
+    for i in 0..M {
+        for j in 0..=i {
+            s[i][j] = products[i][j];
+            s[j][i] = products[i][j];
+        }
+    }
+    true
+}
+
 /// The three rows of an M×N buffer when M = 3.
 #[inline]
 fn three_rows<T>(buf: &[T], n: usize) -> Option<[&[T]; 3]> {
@@ -1581,5 +1662,53 @@ mod tests {
                 assert!(n < LANES);
             }
         }
+    }
+
+    /// The one-pass innovation sums give the general loops' means, deviations and S sums, bit
+    /// for bit, for every dof count they cover, with dofs missing or not.
+    #[test]
+    fn the_one_pass_innovation_sums_equal_the_general_ones() {
+        fn check<const M: usize>() {
+            for e in [2, 7, 45] {
+                for mask in 1..(1u32 << M) {
+                    let h = values(e * M, (M * 1000 + e) as u64 + u64::from(mask), 0.3);
+                    let inv_e = 1.0 / e as f32;
+                    let (mut a, mut b) = (h.clone(), h);
+                    let (mut mean_a, mut mean_b) = ([0.0f32; MAX_DOFS], [0.0f32; MAX_DOFS]);
+                    let zero = [[0.0f32; MAX_DOFS]; MAX_DOFS];
+                    let (mut s_a, mut s_b) = (zero, zero);
+                    innovation_sums_any(&mut a, M, mask, inv_e, &mut mean_a, &mut s_a);
+                    assert!(innovation_sums::<f32, M>(
+                        &mut b,
+                        mask,
+                        inv_e,
+                        &mut mean_b,
+                        &mut s_b
+                    ));
+                    let bits =
+                        |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<std::vec::Vec<_>>();
+                    assert_eq!(
+                        bits(&a),
+                        bits(&b),
+                        "deviations, M = {M}, E = {e}, mask {mask:b}"
+                    );
+                    assert_eq!(bits(&mean_a), bits(&mean_b), "means, M = {M}, E = {e}");
+                    assert_eq!(
+                        bits(s_a.as_flattened()),
+                        bits(s_b.as_flattened()),
+                        "S, M = {M}"
+                    );
+                }
+            }
+            let mut short = std::vec![0.0f32; M + 1];
+            let (mut mean, mut s) = ([0.0f32; MAX_DOFS], [[0.0f32; MAX_DOFS]; MAX_DOFS]);
+            assert_eq!(
+                innovation_sums::<f32, M>(&mut short, 1, 1.0, &mut mean, &mut s),
+                M == 1
+            );
+        }
+        check::<1>();
+        check::<2>();
+        check::<3>();
     }
 }
