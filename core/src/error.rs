@@ -58,6 +58,11 @@ pub enum Error {
     Truncated,
     /// The model file's CRC-32 does not match its contents.
     Checksum,
+    /// The file holds an intact model followed by `extra` bytes more (appended to it).
+    Trailing {
+        /// Bytes after the model's end.
+        extra: u32,
+    },
     /// The model file's body does not decode (postcard error), or bytes follow its end.
     Body,
     /// An output buffer is too small to encode a model into.
@@ -99,6 +104,10 @@ impl fmt::Display for Error {
             Self::Scalar { found } => write!(f, "unsupported scalar tag {found}"),
             Self::Truncated => f.write_str("model file is truncated"),
             Self::Checksum => f.write_str("model file checksum mismatch (corrupted)"),
+            Self::Trailing { extra } => write!(
+                f,
+                "model file has {extra} bytes after the model's end (appended to it?)"
+            ),
             Self::Body => f.write_str("model file body is malformed"),
             Self::BufferTooSmall => f.write_str("output buffer too small"),
         }

@@ -68,8 +68,8 @@ pub fn is_foreign(head: &[u8]) -> bool {
 /// needs to size its buffers.
 ///
 /// # Errors
-/// [`Error::Truncated`], [`Error::Checksum`], [`Error::Magic`], [`Error::Version`] or
-/// [`Error::Scalar`] (tags other than 4 and 8).
+/// [`Error::Truncated`], [`Error::Checksum`], [`Error::Trailing`], [`Error::Magic`],
+/// [`Error::Version`] or [`Error::Scalar`] (tags other than 4 and 8).
 pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
     let header = bytes.get(..HEADER_LEN).ok_or(Error::Truncated)?;
     let field = |at| u32_at(header, at).ok_or(Error::Truncated);
@@ -82,6 +82,17 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
     if crc32(body) != stored {
         if length_intact && total_len as usize > bytes.len() {
             return Err(Error::Truncated);
+        }
+        // A consistent length shorter than the file, and the checksum right at that length: a
+        // whole model with bytes appended.
+        let total = total_len as usize;
+        if length_intact && total < bytes.len() && total >= HEADER_LEN + CRC_LEN {
+            let (model, rest) = bytes.split_at(total - CRC_LEN);
+            if u32_at(rest, 0) == Some(crc32(model)) {
+                return Err(Error::Trailing {
+                    extra: (bytes.len() - total) as u32,
+                });
+            }
         }
         if is_foreign(header) {
             return Err(Error::Magic);

@@ -186,11 +186,34 @@ fn every_truncation_is_reported_as_truncated() {
             );
             assert_eq!(decode(&bytes[..len], &mut scratch), Err(Error::Truncated));
         }
-        // Bytes appended to an intact file break the checksum instead.
-        let mut longer = bytes.clone();
-        longer.push(0);
-        assert_eq!(read_header(&longer), Err(Error::Checksum));
     }
+}
+
+#[test]
+fn bytes_appended_to_an_intact_model_are_named_as_such() {
+    // They had been reported as a checksum mismatch, as if the model were damaged.
+    for bytes in [file::<f32>(META), file::<f64>(b"")] {
+        let mut scratch = vec![0.0f64; E * N];
+        for extra in [1usize, 3, 4, 100] {
+            let mut longer = bytes.clone();
+            longer.extend(std::iter::repeat_n(0xA5u8, extra));
+            let trailing = Error::Trailing {
+                extra: extra as u32,
+            };
+            assert_eq!(read_header(&longer), Err(trailing), "{extra} bytes");
+            assert_eq!(decode(&longer, &mut scratch), Err(trailing));
+        }
+        // Damage as well as an appendix is damage.
+        let mut both = bytes.clone();
+        both[40] ^= 1;
+        both.push(0);
+        assert_eq!(read_header(&both), Err(Error::Checksum));
+    }
+    let message = Error::Trailing { extra: 12 }.to_string();
+    assert_eq!(
+        message,
+        "model file has 12 bytes after the model's end (appended to it?)"
+    );
 }
 
 #[test]

@@ -40,6 +40,7 @@ impl Error {
     /// | `0x0103` | wrong scalar type |
     /// | `0x0104` | truncated file |
     /// | `0x0105` | checksum mismatch (corrupted) |
+    /// | `0x0109` | bytes after the model's end |
     /// | `0x0106` | malformed body |
     /// | `0x0107` | invalid layout |
     /// | `0x0108` | parameter out of range |
@@ -56,6 +57,7 @@ impl Error {
                 Core::Scalar { .. } => 0x0103,
                 Core::Truncated => 0x0104,
                 Core::Checksum => 0x0105,
+                Core::Trailing { .. } => 0x0109,
                 Core::Body => 0x0106,
                 Core::Layout => 0x0107,
                 Core::Parameter => 0x0108,

@@ -556,6 +556,19 @@ impl Config {
                 compact(f.gate)
             ));
         }
+        let passed = chi_square_cdf(observed, f.gate);
+        if f.gate > 0.0 && passed < MIN_GATE_PASSED {
+            return Err(format!(
+                "filter.gate = {} passes {} of the samples that fit the model, rejecting the \
+                 rest as outliers (the NIS of {} is about χ² with {} of freedom); a usual \
+                 gate passes 99.9 % of them, {:.2} here, or 0 for none",
+                compact(f.gate),
+                share(passed),
+                crate::error::count(observed, "observed dof"),
+                crate::error::count(observed, "degree"),
+                chi_square_quantile(observed, 0.999),
+            ));
+        }
         parse_fusion(&f.fusion)?;
         Ok(())
     }
@@ -586,6 +599,73 @@ impl Config {
     pub fn fusion(&self) -> Fusion {
         parse_fusion(&self.filter.fusion).unwrap_or_default()
     }
+}
+
+/// A gate must pass at least this share of the samples that fit the model (whose NIS is about
+/// χ² with M degrees of freedom): below it the filter rejects nearly every sample and the
+/// outputs follow the predict alone (`gate = 1e-40` was taken, and never updated).
+const MIN_GATE_PASSED: f64 = 0.01;
+
+/// A share as a percentage for a message: `0.8 %`, `1e-17 %`.
+fn share(p: f64) -> String {
+    let percent = p * 100.0;
+    if percent >= 0.1 {
+        format!("{percent:.1} %")
+    } else if percent > 0.0 {
+        format!("{percent:.0e} %")
+    } else {
+        "none".into()
+    }
+}
+
+/// P(χ²_k ≤ x): the regularised lower incomplete gamma function P(k/2, x/2), by its power
+/// series (enough for the gates a config gives: it converges for any x, in a few hundred terms
+/// at x = 1000).
+fn chi_square_cdf(k: usize, x: f64) -> f64 {
+    if !(x > 0.0) || k == 0 {
+        return 0.0;
+    }
+    let (a, x) = (k as f64 / 2.0, (x / 2.0).min(1e4));
+    // x^a e^−x / Γ(a + 1) · Σ_n x^n / ((a + 1)…(a + n)), in logs for the first factor.
+    let (mut term, mut sum) = (1.0, 1.0);
+    for n in 1..100_000 {
+        term *= x / (a + n as f64);
+        sum += term;
+        if term < sum * 1e-16 {
+            break;
+        }
+    }
+    (a * x.ln() - x - ln_gamma(a + 1.0) + sum.ln())
+        .exp()
+        .min(1.0)
+}
+
+/// ln Γ(z) for z = k/2 + 1, k ≥ 1: exact from Γ(1) = 1, Γ(3/2) = √π / 2 and Γ(z + 1) = z Γ(z).
+fn ln_gamma(z: f64) -> f64 {
+    let (mut at, mut value) = if (z - z.round()).abs() < 0.25 {
+        (1.0, 0.0)
+    } else {
+        (1.5, (std::f64::consts::PI.sqrt() / 2.0).ln())
+    };
+    while at + 0.5 < z {
+        value += at.ln();
+        at += 1.0;
+    }
+    value
+}
+
+/// The x with P(χ²_k ≤ x) = p, by bisection.
+fn chi_square_quantile(k: usize, p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 10.0 * k as f64 + 100.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if chi_square_cdf(k, mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 /// Sample rates in Hz a config may give: the firmware loop runs at a whole number of Hz from 1
@@ -1065,6 +1145,46 @@ mod tests {
             let err = with(from, to).unwrap_err().to_string();
             assert_eq!(err, format!("test.toml: {message}"), "{to}");
         }
+    }
+
+    #[test]
+    fn a_gate_that_rejects_nearly_every_sample_that_fits_is_refused() {
+        // gate = 1e-40 (a subnormal f32) was taken: every sample an outlier, the filter never
+        // updated, without a word. BUILT_IN[0] has 3 observed dofs.
+        for gate in ["1e-40", "1e-6", "0.1"] {
+            let err = with("[lmo]", &format!("[filter]\ngate = {gate}\n\n[lmo]"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.starts_with(&format!("test.toml: filter.gate = {gate} passes ")),
+                "{err}"
+            );
+            assert!(
+                err.contains("3 observed dofs") && err.contains("16.27"),
+                "{err}"
+            );
+        }
+        for gate in ["0", "0.2", "16", "1e300"] {
+            with("[lmo]", &format!("[filter]\ngate = {gate}\n\n[lmo]")).unwrap();
+        }
+    }
+
+    #[test]
+    fn the_chi_square_distribution_function_gives_known_points() {
+        // Tabulated points: P(χ²_k ≤ x).
+        for (k, x, p) in [
+            (1, 3.841, 0.95),
+            (3, 7.815, 0.95),
+            (3, 0.1148, 0.01),
+            (6, 16.81, 0.99),
+            (16, 39.25, 0.999),
+            (2, 1.0, 1.0 - (-0.5f64).exp()),
+        ] {
+            let got = chi_square_cdf(k, x);
+            assert!((got - p).abs() < 2e-4, "k {k}, x {x}: {got} against {p}");
+        }
+        assert_eq!(chi_square_cdf(3, 0.0), 0.0);
+        assert!((chi_square_quantile(3, 0.999) - 16.266).abs() < 1e-3);
     }
 
     #[test]

@@ -56,6 +56,11 @@ impl NpyColumns<'_> {
         let (n, list) = (names.len(), listed(names));
         let found = count(found, "column");
         match self {
+            Self::Config(_) if n == 0 => format!(
+                "{found}, and a .npy array names none: set the config's npy_columns to their \
+                 names, in array column order (npy_columns = [\"x\", \"y\", …], before the \
+                 first [[space]])"
+            ),
             Self::Config(_) => format!("{found}, but the config's npy_columns names {n}"),
             Self::Model { model, .. } => format!(
                 "{found}, but model {} was trained on arrays of {} ({list})",
@@ -273,17 +278,36 @@ pub fn read_csv(path: &Path, cells: Cells) -> Result<Demo> {
 }
 
 fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
-    let bytes = std::fs::read(path).map_err(io(path))?;
+    let file = std::fs::File::open(path).map_err(io(path))?;
+    csv_from(path, file, cells, wanted)
+}
+
+/// [`csv`] reading file `path` from `file`. The header is read and checked before the rows: a
+/// file without a wanted column is refused having read its first lines, not the whole file.
+fn csv_from(
+    path: &Path,
+    file: impl std::io::Read,
+    cells: Cells,
+    wanted: Option<&[String]>,
+) -> Result<Demo> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
-        .from_reader(bytes.as_slice());
+        .from_reader(Kept::new(file));
     let csv_err = |message: String| Error::Csv {
         path: path.to_path_buf(),
         message,
     };
-    let columns: Vec<String> = reader
-        .headers()
+    let header = reader.headers().cloned();
+    if let Some(encoding) = utf16(reader.get_ref().bytes()) {
+        return Err(csv_err(format!(
+            "the file is {encoding} text; tandem reads CSV in UTF-8 (or ASCII): save it as UTF-8"
+        )));
+    }
+    if let Some(e) = reader.get_ref().error.take() {
+        return Err(io(path)(e));
+    }
+    let columns: Vec<String> = header
         .map_err(|e| csv_err(format!("header: {e}")))?
         .iter()
         .map(|c| c.trim().to_string())
@@ -308,15 +332,20 @@ fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
     let mut record = csv::StringRecord::new();
     loop {
         let before = reader.position().clone();
-        match reader.read_record(&mut record) {
+        let read = reader.read_record(&mut record);
+        if let Some(e) = reader.get_ref().error.take() {
+            return Err(io(path)(e));
+        }
+        let bytes = reader.get_ref().bytes();
+        match read {
             Ok(true) => {}
             Ok(false) => break,
             Err(e) => {
-                let line = start_line(&bytes, e.position().unwrap_or(&before));
+                let line = start_line(bytes, e.position().unwrap_or(&before));
                 return Err(csv_err(format!("row {line}: {e}")));
             }
         }
-        let line = start_line(&bytes, record.position().unwrap_or(&before));
+        let line = start_line(bytes, record.position().unwrap_or(&before));
         if record.len() != columns.len() {
             // A quote never closed takes the rest of the file, line breaks and all, into one
             // field.
@@ -346,6 +375,68 @@ fn csv(path: &Path, cells: Cells, wanted: Option<&[String]>) -> Result<Demo> {
         samples,
         lines,
     })
+}
+
+/// A file being read, with the bytes read so far kept (the rows' line numbers are counted in
+/// them) and a read error kept for its own message (the csv reader would report it as a CSV
+/// error).
+struct Kept<R> {
+    inner: R,
+    seen: Vec<u8>,
+    error: std::cell::Cell<Option<std::io::Error>>,
+}
+
+impl<R> Kept<R> {
+    fn new(inner: R) -> Self {
+        Self {
+            inner,
+            seen: Vec::new(),
+            error: std::cell::Cell::new(None),
+        }
+    }
+
+    fn bytes(&self) -> &[u8] {
+        &self.seen
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for Kept<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        match self.inner.read(buf) {
+            Ok(n) => {
+                self.seen.extend_from_slice(&buf[..n]);
+                Ok(n)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Err(e),
+            Err(e) => {
+                // The reader sees the end of the file; the caller the error.
+                self.error.set(Some(e));
+                Ok(0)
+            }
+        }
+    }
+}
+
+/// The encoding of a UTF-16 file from its first bytes (a byte-order mark, or ASCII text with a
+/// zero byte after or before every character), `None` for anything else.
+fn utf16(start: &[u8]) -> Option<&'static str> {
+    match start {
+        [0xFF, 0xFE, ..] => return Some("UTF-16 (little-endian)"),
+        [0xFE, 0xFF, ..] => return Some("UTF-16 (big-endian)"),
+        _ => {}
+    }
+    let pairs: Vec<&[u8]> = start.chunks_exact(2).take(8).collect();
+    if pairs.len() < 2 {
+        return None;
+    }
+    let ascii = |b: u8| b.is_ascii_graphic() || b" \t\r\n".contains(&b);
+    if pairs.iter().all(|p| p[1] == 0 && ascii(p[0])) {
+        Some("UTF-16 (little-endian)")
+    } else if pairs.iter().all(|p| p[0] == 0 && ascii(p[1])) {
+        Some("UTF-16 (big-endian)")
+    } else {
+        None
+    }
 }
 
 /// The file line (1-based, the header is line 1) on which the record read from `at` starts.
@@ -857,6 +948,88 @@ pub(crate) mod tests {
         assert!(e.contains("row 3,"), "{e}");
     }
 
+    /// Rows of `x,y` without end, failing past `limit` bytes.
+    struct Endless {
+        header: &'static [u8],
+        given: usize,
+        limit: usize,
+    }
+
+    impl std::io::Read for Endless {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            if self.given > self.limit {
+                return Err(std::io::Error::other("read past the limit"));
+            }
+            let text = self.header.iter().chain(b"1,2\n".iter().cycle());
+            let n = buf.len().min(4096);
+            for (b, &t) in buf.iter_mut().zip(text.skip(self.given)).take(n) {
+                *b = t;
+            }
+            self.given += n;
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn a_csv_without_a_wanted_column_is_refused_from_its_header() {
+        let path = Path::new("big.csv");
+        let rows = Endless {
+            header: b"x,y\n",
+            given: 0,
+            limit: 1 << 20,
+        };
+        let wanted = names(&["x", "z"]);
+        let e = csv_from(path, rows, Cells::Required, Some(&wanted)).unwrap_err();
+        assert!(
+            matches!(&e, Error::MissingColumn { column, .. } if column == "z"),
+            "{e}"
+        );
+        // A read that fails after the header is an I/O error naming the file, not a CSV one.
+        let rows = Endless {
+            header: b"x,y\n",
+            given: 0,
+            limit: 1 << 16,
+        };
+        let wanted = names(&["x"]);
+        let e = csv_from(path, rows, Cells::Required, Some(&wanted)).unwrap_err();
+        assert!(matches!(e, Error::Io { .. }), "{e}");
+        assert!(e.to_string().contains("big.csv"), "{e}");
+    }
+
+    #[test]
+    fn a_utf16_csv_is_named_as_such() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = "x,y\n1,2\n";
+        let le: Vec<u8> = text.encode_utf16().flat_map(u16::to_le_bytes).collect();
+        let be: Vec<u8> = text.encode_utf16().flat_map(u16::to_be_bytes).collect();
+        let cases = [
+            ([&[0xFF, 0xFE][..], &le].concat(), "UTF-16 (little-endian)"),
+            ([&[0xFE, 0xFF][..], &be].concat(), "UTF-16 (big-endian)"),
+            (le, "UTF-16 (little-endian)"),
+            (be, "UTF-16 (big-endian)"),
+        ];
+        for (i, (bytes, encoding)) in cases.into_iter().enumerate() {
+            let p = dir.path().join(format!("{i}.csv"));
+            std::fs::write(&p, bytes).unwrap();
+            let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
+            assert!(e.contains(&format!("{i}.csv")), "{e}");
+            assert!(
+                e.contains(encoding) && e.contains("save it as UTF-8"),
+                "{e}"
+            );
+        }
+        // A UTF-8 file, byte-order mark or not, is read.
+        for (name, bytes) in [
+            ("bom.csv", &b"\xEF\xBB\xBFx,y\n1,2\n"[..]),
+            ("plain.csv", b"x,y\n1,2\n"),
+        ] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            let demo = read_csv(&p, Cells::Required).unwrap();
+            assert_eq!(demo.columns, names(&["x", "y"]));
+        }
+    }
+
     #[test]
     fn a_column_named_twice_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
@@ -1150,6 +1323,15 @@ pub(crate) mod tests {
         assert_eq!(
             err(NpyColumns::Config(&two)),
             format!("{a}: 3 columns, but the config's npy_columns names 2")
+        );
+        // A config without npy_columns is told to set them (it had said "names 0").
+        assert_eq!(
+            err(NpyColumns::Config(&[])),
+            format!(
+                "{a}: 3 columns, and a .npy array names none: set the config's npy_columns to \
+                 their names, in array column order (npy_columns = [\"x\", \"y\", …], before \
+                 the first [[space]])"
+            )
         );
         assert_eq!(
             err(NpyColumns::Model { model, names: &two }),

@@ -283,13 +283,6 @@ fn check_noise(config: &Config, params: &Params<f64>, range: &Range) -> Result<(
     };
     finite("noise.phase", config.noise.phase)?;
     finite("filter.gate", config.filter.gate)?;
-    if config.filter.gate > 0.0 && range.zero(config.filter.gate) {
-        return refuse(format!(
-            "filter.gate = {} is 0 in an {} model; a gate must be positive (or 0 for none)",
-            sci(config.filter.gate),
-            range.scalar
-        ));
-    }
     // The bounds are the config's factors times the demos' own phase velocities.
     for (key, factor, bound, which) in [
         (
@@ -749,7 +742,7 @@ mod tests {
         let cases: [(Set, &str); 3] = [
             (
                 |c| c.filter.gate = 1e-46,
-                "filter.gate = 1e-46 is 0 in an f32 model",
+                "filter.gate = 1e-46 passes 8e-22 % of the samples that fit the model",
             ),
             (
                 |c| c.filter.phase_velocity_max = 1e300,

@@ -92,13 +92,15 @@ fn inspect_prints_a_huge_gate_or_rate_in_exponent_form_not_in_300_digits() {
         "{text}"
     );
     assert!(text.lines().all(|l| l.len() < 300), "{text}");
-    // Small values, too: a gate of 1e-300 is not 300 zeros.
-    let text = inspect_ur5(
+    // Small values, too: a gate of 1e-300 is not 300 zeros (a config may no longer give one:
+    // it would reject every sample).
+    let text = inspect_ur5_with(
         dir.path(),
-        &[
-            ("scalar = \"f32\"", "scalar = \"f64\""),
-            ("[lmo]", "[filter]\ngate = 1e-300\n\n[lmo]"),
-        ],
+        &[("scalar = \"f32\"", "scalar = \"f64\"")],
+        |m| {
+            m.config.filter.gate = 1e-300;
+            m.params.gate = Some(1e-300);
+        },
     );
     assert_eq!(line(&text, "gate"), "gate         1e-300");
     // A rate the board's whole-Hz RATE_HZ cannot be set to is not offered as one.
