@@ -214,6 +214,17 @@ fn infer_in<T: Real>(
         (None, None) => Vec::new(),
     };
     warnings.extend(refused_warning(input, &steps, from, &observed));
+    warnings.extend(empty_columns_warning(input, &rows, &observed));
+    // Unless a warning above explains it (a glitch or other units can send the phase to its
+    // end; with no observed value it runs open loop).
+    if warnings.is_empty() {
+        warnings.extend(early_end_warning(
+            input,
+            &steps,
+            from,
+            filter.params().phase_velocity_min.to_f64(),
+        ));
+    }
     let task_cols = meta.columns_of(&layout, Role::Task);
     let joint_cols = meta.columns_of(&layout, Role::Joint);
     let mut buf = Vec::new();
@@ -284,6 +295,92 @@ fn refused_warning<T: Real>(
         count(steps.len(), "sample"),
         at(first),
         observed.join(", ")
+    ))
+}
+
+/// `tandem infer`'s word on observed columns empty in every row (a sensor that never reported,
+/// or the wrong file): with all of them, every output is the prior played open loop; with
+/// some, every update used the others only. Either way the run exits 0 with outputs that look
+/// like any other's.
+fn empty_columns_warning(input: &Path, rows: &[Vec<f64>], observed: &[String]) -> Option<String> {
+    let empty: Vec<&str> = observed
+        .iter()
+        .enumerate()
+        .filter(|&(d, _)| rows.iter().all(|r| r.get(d).is_none_or(|v| v.is_nan())))
+        .map(|(_, c)| c.as_str())
+        .collect();
+    if empty.is_empty() {
+        return None;
+    }
+    let rows_text = count(rows.len(), "row");
+    Some(if empty.len() == observed.len() {
+        format!(
+            "{}: no sample has an observed value ({} empty in all {rows_text}): every output is \
+             the model's prior, played open loop, not a response to the input",
+            input.display(),
+            observed.join(", ")
+        )
+    } else {
+        format!(
+            "{}: observed {} {} empty in all {rows_text}: every update used only the others \
+             ({})",
+            input.display(),
+            crate::error::plural(empty.len(), "column"),
+            empty
+                .iter()
+                .map(|c| format!("`{c}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+                + if empty.len() == 1 { " is" } else { " are" },
+            observed
+                .iter()
+                .filter(|c| !empty.contains(&c.as_str()))
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })
+}
+
+/// The phase past which an interaction counts as at its end, for [`early_end_warning`].
+const END_PHASE: f64 = 0.995;
+/// The share of an input's rows that may follow the phase's reaching its end unremarked.
+const AFTER_END: f64 = 0.2;
+
+/// `tandem infer`'s word on an input whose phase reached the end of the motion with more than
+/// a fifth of its rows still to come: an input slower than the model's slowest phase velocity
+/// (`vmin` per sample) is followed as far as that allows, and then sits at the end (a demo at a
+/// tenth of the training pace had reached phase 1 at 40 % of its rows without a word).
+fn early_end_warning<T: Real>(
+    input: &Path,
+    steps: &[infer::Step<T>],
+    at: impl Fn(usize) -> String,
+    vmin: f64,
+) -> Option<String> {
+    let end = steps
+        .iter()
+        .position(|s| s.output.phase.to_f64() >= END_PHASE)?;
+    let after = steps.len() - 1 - end;
+    if (after as f64) <= AFTER_END * steps.len() as f64 {
+        return None;
+    }
+    let slowest = if vmin > 0.0 {
+        format!(
+            " (at its slowest phase velocity, {} per sample, a motion takes about {} samples)",
+            sci(vmin),
+            (1.0 / vmin).round()
+        )
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "{}: the phase reached the end of the motion at {}, with {} of {} after it: the input \
+         runs slower than the model follows{slowest}, or goes on past the motion's end. Another \
+         sample rate? (`filter.phase_velocity_min` sets the slowest pace)",
+        input.display(),
+        at(end),
+        count(after, "row"),
+        steps.len()
     ))
 }
 
@@ -518,9 +615,25 @@ pub fn eval(
     let read = |dir: &Path| read_folder(dir, &config.npy_columns, &columns);
     let (name, train, test) = match (train_dir, test_dir) {
         (Some(tr), Some(te)) => {
+            // One folder for both: in-sample scores, which had been printed as any others.
+            if let (Ok(a), Ok(b)) = (std::fs::canonicalize(tr), std::fs::canonicalize(te)) {
+                if a == b {
+                    return Err(Error::Usage(format!(
+                        "--train {} and --test {} are one folder: the scores would be those of \
+                         the training demos, not of held-out ones; give another --test, or \
+                         --train alone (every 5th demo is then held out)",
+                        tr.display(),
+                        te.display()
+                    )));
+                }
+            }
             let test = read(te)?;
             crate::eval::require_samples(&test)?;
-            (tr.display().to_string(), read(tr)?, test)
+            (
+                format!("{}, tested on {}", tr.display(), te.display()),
+                read(tr)?,
+                test,
+            )
         }
         (Some(tr), None) => {
             let all = read(tr)?;
@@ -704,6 +817,15 @@ fn train_outputs(config: Option<&Path>, demos: &Path, out: &Path) -> Result<()> 
     let mut inputs: Vec<Input> = config.and_then(Input::config).into_iter().collect();
     inputs.extend(Input::demos(demos, "--demos"));
     refuse_input(out, "--out", "file", &inputs)?;
+    // A model named like a demo is read as one by the next training on its folder.
+    if crate::io::is_demo_file(out) {
+        return Err(Error::Output {
+            path: out.to_path_buf(),
+            message: "--out names a demo file (*.csv, *.npy), not a model file: a demo folder \
+                      holding it would fail to train; name the model *.tdm"
+                .into(),
+        });
+    }
     check_out_file(out, "the model")
 }
 
@@ -816,14 +938,25 @@ pub struct BenchFigures {
     pub ekf_ratio: Option<f64>,
     /// With `--ekf`: the EKF's time over the EnKF's, paired: the median over
     /// [`PAIRED_ROUNDS`] rounds of the ratio of the two medians, each round timing one pass of
-    /// both over the same observations in turn (which goes first alternates). The steadier
-    /// figure where the machine's speed drifts.
+    /// both over the same observations in turn (which goes first alternates; a pass is the
+    /// 400 observations, or the first `steps` when fewer). The steadier figure where the
+    /// machine's speed drifts.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ekf_ratio_paired: Option<f64>,
 }
 
 /// Rounds of `tandem bench --ekf`'s paired ratio ([`BenchFigures::ekf_ratio_paired`]).
 pub const PAIRED_ROUNDS: usize = 21;
+
+/// How much faster the EnKF step is at `ratio` = EKF time / EnKF time: `7.1x faster`, or
+/// `2.2x slower` below 1 (a ratio of 0.45 had read "0.5x faster").
+pub fn speedup(ratio: f64) -> String {
+    if ratio >= 1.0 || !(ratio > 0.0) {
+        format!("{ratio:.1}x faster")
+    } else {
+        format!("{:.1}x slower", 1.0 / ratio)
+    }
+}
 
 /// The most steps `tandem bench` times: their times are kept (8 bytes a step) for the median,
 /// and 10 million steps of the `iiwa` size take minutes.
@@ -937,10 +1070,14 @@ fn bench_in<T: Real>(
         ekf_step_us = Some(percentile(&times, 50));
         // Paired: one pass of each over the rows from a fresh start (untimed), in turn, the
         // first alternating; the median of the rounds' ratios.
+        // A pass is the rows, or `steps` of them when that is fewer: the rounds then take
+        // about as long as the unpaired timing, not 21 passes of 400 steps whatever `steps`
+        // asks for (E = 8000 at `--steps 2` had taken 50 s).
+        let pass_len = steps.clamp(1, rows.len());
         let enkf_pass = || -> Result<f64> {
             let mut f: HostFilter<T> = file.filter(path)?;
             let t = time_steps(
-                rows.len(),
+                pass_len,
                 &rows,
                 &mut f,
                 |_| Ok(()),
@@ -952,7 +1089,7 @@ fn bench_in<T: Real>(
         };
         let ekf_pass = || -> Result<f64> {
             let mut e = crate::baselines::Ekf::new(model)?;
-            let t = time_steps(wide.len(), &wide, &mut e, |_| Ok(()), ekf_step)?;
+            let t = time_steps(pass_len, &wide, &mut e, |_| Ok(()), ekf_step)?;
             Ok(percentile(&t, 50))
         };
         let mut ratios = Vec::with_capacity(PAIRED_ROUNDS);
@@ -1020,4 +1157,35 @@ fn percentile(times: &[f64], pct: usize) -> f64 {
         .get(times.len() * pct / 100)
         .copied()
         .unwrap_or(f64::NAN)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_observed_column_empty_in_every_row_is_named() {
+        let cols = ["a", "b", "c"].map(String::from);
+        let input = Path::new("in.csv");
+        let rows = |f: fn(usize) -> [f64; 3]| (0..4).map(|k| f(k).to_vec()).collect::<Vec<_>>();
+        let full = rows(|k| [k as f64, 1.0, 2.0]);
+        assert_eq!(empty_columns_warning(input, &full, &cols), None);
+        // Missing in some rows only: not this warning's.
+        let some = rows(|k| [if k == 0 { f64::NAN } else { 1.0 }, 1.0, 2.0]);
+        assert_eq!(empty_columns_warning(input, &some, &cols), None);
+        let one = rows(|_| [1.0, f64::NAN, 2.0]);
+        assert_eq!(
+            empty_columns_warning(input, &one, &cols).unwrap(),
+            "in.csv: observed column `b` is empty in all 4 rows: every update used only the \
+             others (a, c)"
+        );
+        let two = rows(|_| [f64::NAN, f64::NAN, 2.0]);
+        assert!(empty_columns_warning(input, &two, &cols)
+            .unwrap()
+            .contains("observed columns `a`, `b` are empty in all 4 rows"));
+        let all = rows(|_| [f64::NAN; 3]);
+        assert!(empty_columns_warning(input, &all, &cols)
+            .unwrap()
+            .starts_with("in.csv: no sample has an observed value (a, b, c empty in all 4 rows)"));
+    }
 }

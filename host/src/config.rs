@@ -273,7 +273,7 @@ impl Config {
             path: PathBuf::from(path),
             message,
         };
-        let config: Config = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        let config: Config = toml::from_str(text).map_err(|e| err(toml_message(text, &e)))?;
         config.validate().map_err(err)?;
         Ok(config)
     }
@@ -296,25 +296,9 @@ impl Config {
                 "name is empty: it names the model in tables, reports and `tandem inspect`".into(),
             );
         }
-        // Printed to terminals as they are (column names may hold any character: the CSV
-        // writers quote them).
-        let control = |name: &str| name.chars().any(char::is_control);
-        let refuse = |at: String, name: &str| {
-            Err(format!(
-                "{at}name `{}` holds a control character: names are printed to terminals",
-                name.escape_debug()
-            ))
-        };
-        if control(&self.name) {
-            return refuse(String::new(), &self.name);
-        }
-        if let Some((i, s)) = self
-            .spaces
-            .iter()
-            .enumerate()
-            .find(|(_, s)| control(&s.name))
-        {
-            return refuse(format!("space {}: ", i + 1), &s.name);
+        printable("", &self.name)?;
+        for (i, s) in self.spaces.iter().enumerate() {
+            printable(&format!("space {}: ", i + 1), &s.name)?;
         }
         if self.spaces.is_empty() {
             return Err("at least one [[space]] is needed".into());
@@ -333,14 +317,7 @@ impl Config {
                 ));
             }
         }
-        if let Some((i, j)) = first_repeat(&self.npy_columns) {
-            return Err(format!(
-                "npy_columns: `{}` is named twice (columns {} and {})",
-                self.npy_columns[j],
-                i + 1,
-                j + 1
-            ));
-        }
+        check_npy_columns(&self.npy_columns)?;
         let [lo, hi] = RATE_RANGE;
         if !(lo..=hi).contains(&self.rate_hz) {
             return Err(format!(
@@ -371,90 +348,18 @@ impl Config {
         for (i, s) in self.spaces.iter().enumerate() {
             let at = format!("space {} (`{}`)", i + 1, s.name);
             let role = parse_role(&s.role).map_err(|m| format!("{at}: {m}"))?;
-            // `tandem infer` writes `PREFIX_C` and `PREFIX_C_var` for each column C of the
-            // task and joint spaces: C and `C_var` would give one header name twice.
-            let prefix = match role {
-                Role::Task => Some("task"),
-                Role::Joint => Some("joint"),
-                _ => None,
-            };
-            if let Some(prefix) = prefix {
-                if let Some(c) = s
-                    .columns
-                    .iter()
-                    .find(|c| s.columns.contains(&format!("{c}_var")))
-                {
-                    return Err(format!(
-                        "{at}: columns `{c}` and `{c}_var` would share infer's column \
-                         `{prefix}_{c}_var` (the variance of `{c}`); rename one"
-                    ));
-                }
-            }
-            if s.columns.is_empty() || s.columns.len() > MAX_DOFS {
-                return Err(format!(
-                    "{at}: columns: {} given, need 1 ..= {MAX_DOFS}",
-                    s.columns.len()
-                ));
-            }
-            // CSV headers are read trimmed: such a name would never match one.
-            for (i, c) in s.columns.iter().enumerate() {
-                if c.is_empty() {
-                    return Err(format!(
-                        "{at}: column {} is named `` (empty): no CSV header names it",
-                        i + 1
-                    ));
-                }
-                if c.trim() != c {
-                    return Err(format!(
-                        "{at}: column `{}` has spaces around it: CSV headers are read trimmed, \
-                         so no header would match it; write `{}`",
-                        c.escape_debug(),
-                        c.trim().escape_debug()
-                    ));
-                }
-            }
-            if let Some((i, j)) = first_repeat(&s.columns) {
-                return Err(format!(
-                    "{at}: column `{}` is named twice (columns {} and {})",
-                    s.columns[j],
-                    i + 1,
-                    j + 1
-                ));
-            }
+            check_columns(&at, role, &s.columns)?;
             if s.basis == 0 || s.basis > MAX_BASIS {
                 return Err(format!("{at}: basis = {}: need 1 ..= {MAX_BASIS}", s.basis));
             }
             check_basis(s).map_err(|m| format!("{at}: {m}"))?;
         }
-        // A column feeds one dof: named twice, `tandem infer` wrote a header with two columns
-        // of one name, which tandem itself refuses to read.
-        let places: Vec<(usize, usize, &String)> = self
+        let names: Vec<(&str, &[String])> = self
             .spaces
             .iter()
-            .enumerate()
-            .flat_map(|(g, s)| s.columns.iter().enumerate().map(move |(d, c)| (g, d, c)))
+            .map(|s| (s.name.as_str(), s.columns.as_slice()))
             .collect();
-        let names: Vec<&String> = places.iter().map(|p| p.2).collect();
-        if let Some((i, j)) = first_repeat(&names) {
-            let ((f, e, _), (g, d, name)) = (places[i], places[j]);
-            let space = |g: usize| format!("space {} (`{}`)", g + 1, self.spaces[g].name);
-            return Err(format!(
-                "column `{name}` is named twice: {} column {} and {} column {}",
-                space(f),
-                e + 1,
-                space(g),
-                d + 1
-            ));
-        }
-        let names: Vec<&String> = self.spaces.iter().map(|s| &s.name).collect();
-        if let Some((i, j)) = first_repeat(&names) {
-            return Err(format!(
-                "spaces {} and {} are both named `{}`",
-                i + 1,
-                j + 1,
-                names[j]
-            ));
-        }
+        check_across_spaces(&names)?;
         let roles: Vec<Role> = self
             .spaces
             .iter()
@@ -599,6 +504,169 @@ impl Config {
     pub fn fusion(&self) -> Fusion {
         parse_fusion(&self.filter.fusion).unwrap_or_default()
     }
+}
+
+/// Characters of a config line a TOML error shows at most: either side of the error's column.
+const TOML_CONTEXT: usize = 40;
+
+/// The TOML parser's message for `e` in `text`: as it words it (the line, a caret under the
+/// column, what is wrong), but with a line longer than 2 × [`TOML_CONTEXT`] characters cut to
+/// those around the column (a 1.9 MB line had been printed twice, in full).
+fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let full = e.to_string();
+    let Some(span) = e.span() else {
+        return full;
+    };
+    let at = span.start.min(text.len());
+    let at = (0..=at)
+        .rev()
+        .find(|&i| text.is_char_boundary(i))
+        .unwrap_or(0);
+    let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[at..].find('\n').map_or(text.len(), |i| at + i);
+    let line = text[line_start..line_end].trim_end_matches('\r');
+    if line.chars().count() <= 2 * TOML_CONTEXT {
+        return full;
+    }
+    let column = text[line_start..at].chars().count();
+    let from = column.saturating_sub(TOML_CONTEXT);
+    let shown: String = line.chars().skip(from).take(2 * TOML_CONTEXT).collect();
+    let number = text[..line_start].matches('\n').count() + 1;
+    let (head, tail) = (
+        if from > 0 { "…" } else { "" },
+        if from + 2 * TOML_CONTEXT < line.chars().count() {
+            "…"
+        } else {
+            ""
+        },
+    );
+    let shown = crate::io::shown(&shown);
+    format!(
+        "TOML parse error at line {number}, column {}\n  |\n{number} | {head}{shown}{tail}\n  | \
+         {}^\n{}",
+        column + 1,
+        " ".repeat(head.chars().count() + column - from),
+        e.message().trim_end()
+    )
+}
+
+/// Refuses a model or space `name` with a control character: names are printed to terminals
+/// as they are (column names may hold any character: the CSV writers quote them). `at` says
+/// where (`space 3: `), ending in a space, or is empty.
+pub(crate) fn printable(at: &str, name: &str) -> std::result::Result<(), String> {
+    if name.chars().any(char::is_control) {
+        return Err(format!(
+            "{at}name `{}` holds a control character: names are printed to terminals",
+            name.escape_debug()
+        ));
+    }
+    Ok(())
+}
+
+/// Refuses `npy_columns` naming a column twice.
+pub(crate) fn check_npy_columns(names: &[String]) -> std::result::Result<(), String> {
+    if let Some((i, j)) = first_repeat(names) {
+        return Err(format!(
+            "npy_columns: `{}` is named twice (columns {} and {})",
+            names[j],
+            i + 1,
+            j + 1
+        ));
+    }
+    Ok(())
+}
+
+/// Checks one space's `columns` (a space of `role`, named `at` in messages): 1 to
+/// [`MAX_DOFS`] of them, each once, none empty or with spaces around it, and no `C` beside
+/// `C_var` in a task or joint space.
+pub(crate) fn check_columns(
+    at: &str,
+    role: Role,
+    columns: &[String],
+) -> std::result::Result<(), String> {
+    // `tandem infer` writes `PREFIX_C` and `PREFIX_C_var` for each column C of the task and
+    // joint spaces: C and `C_var` would give one header name twice.
+    let prefix = match role {
+        Role::Task => Some("task"),
+        Role::Joint => Some("joint"),
+        _ => None,
+    };
+    if let Some(prefix) = prefix {
+        if let Some(c) = columns
+            .iter()
+            .find(|c| columns.contains(&format!("{c}_var")))
+        {
+            return Err(format!(
+                "{at}: columns `{c}` and `{c}_var` would share infer's column \
+                 `{prefix}_{c}_var` (the variance of `{c}`); rename one"
+            ));
+        }
+    }
+    if columns.is_empty() || columns.len() > MAX_DOFS {
+        return Err(format!(
+            "{at}: columns: {} given, need 1 ..= {MAX_DOFS}",
+            columns.len()
+        ));
+    }
+    // CSV headers are read trimmed: such a name would never match one.
+    for (i, c) in columns.iter().enumerate() {
+        if c.is_empty() {
+            return Err(format!(
+                "{at}: column {} is named `` (empty): no CSV header names it",
+                i + 1
+            ));
+        }
+        if c.trim() != c {
+            return Err(format!(
+                "{at}: column `{}` has spaces around it: CSV headers are read trimmed, so no \
+                 header would match it; write `{}`",
+                c.escape_debug(),
+                c.trim().escape_debug()
+            ));
+        }
+    }
+    if let Some((i, j)) = first_repeat(columns) {
+        return Err(format!(
+            "{at}: column `{}` is named twice (columns {} and {})",
+            columns[j],
+            i + 1,
+            j + 1
+        ));
+    }
+    Ok(())
+}
+
+/// Checks the spaces' names and columns together: a column feeds one dof, and a space name
+/// names one space. A column named twice had made `tandem infer` write a header with two
+/// columns of one name, which tandem itself refuses to read.
+pub(crate) fn check_across_spaces(spaces: &[(&str, &[String])]) -> std::result::Result<(), String> {
+    let places: Vec<(usize, usize, &String)> = spaces
+        .iter()
+        .enumerate()
+        .flat_map(|(g, s)| s.1.iter().enumerate().map(move |(d, c)| (g, d, c)))
+        .collect();
+    let names: Vec<&String> = places.iter().map(|p| p.2).collect();
+    if let Some((i, j)) = first_repeat(&names) {
+        let ((f, e, _), (g, d, name)) = (places[i], places[j]);
+        let space = |g: usize| format!("space {} (`{}`)", g + 1, spaces[g].0);
+        return Err(format!(
+            "column `{name}` is named twice: {} column {} and {} column {}",
+            space(f),
+            e + 1,
+            space(g),
+            d + 1
+        ));
+    }
+    let names: Vec<&str> = spaces.iter().map(|s| s.0).collect();
+    if let Some((i, j)) = first_repeat(&names) {
+        return Err(format!(
+            "spaces {} and {} are both named `{}`",
+            i + 1,
+            j + 1,
+            names[j]
+        ));
+    }
+    Ok(())
 }
 
 /// A gate must pass at least this share of the samples that fit the model (whose NIS is about
@@ -1185,6 +1253,38 @@ mod tests {
         }
         assert_eq!(chi_square_cdf(3, 0.0), 0.0);
         assert!((chi_square_quantile(3, 0.999) - 16.266).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_toml_error_on_a_long_line_shows_the_part_around_it() {
+        // A 1.9 MB line had been printed twice, in full.
+        let names: Vec<String> = (0..3000).map(|i| format!("\"c{i}\"")).collect();
+        let text = format!(
+            "name = \"x\"\nnpy_columns = [{}, \"a\" b]\n",
+            names.join(",")
+        );
+        let err = Config::parse(&text, Path::new("t.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.len() < 400, "{} bytes: {err}", err.len());
+        assert!(
+            err.starts_with("t.toml: TOML parse error at line 2, column "),
+            "{err}"
+        );
+        assert!(err.contains("\"a\" b]") && err.contains("…"), "{err}");
+        let caret = err
+            .lines()
+            .find(|l| l.trim_start().starts_with("| ") && l.contains('^'));
+        let source = err.lines().find(|l| l.starts_with("2 | ")).unwrap();
+        let caret = caret.unwrap();
+        // The caret sits under the `b` (the error's column).
+        let under = source
+            .chars()
+            .nth(caret.find('^').unwrap() - "  | ".len() + "2 | ".len());
+        assert_eq!(under, Some('b'), "{err}");
+        // A short line keeps the parser's own message.
+        let err = with("[lmo]", "[lmo]\ncolour = 1").unwrap_err().to_string();
+        assert!(err.contains("unknown field `colour`"), "{err}");
     }
 
     #[test]

@@ -145,6 +145,7 @@ pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Res
     }
     let mut stems = std::collections::HashMap::new();
     for p in &paths {
+        check_regular(p)?;
         if let Some(first) = stems.insert(demo_name(p), p) {
             return Err(Error::SameDemo {
                 name: demo_name(p),
@@ -157,6 +158,45 @@ pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Res
         .iter()
         .map(|p| read_demo(p, NpyColumns::Config(npy_columns), Cells::Required, wanted))
         .collect()
+}
+
+/// Refuses a demo of a folder that is not a regular file (a FIFO would block the read until
+/// something writes to it; training had hung there) or a symlink to nothing, saying which.
+fn check_regular(path: &Path) -> Result<()> {
+    let refuse = |what: String| {
+        Err(Error::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(what),
+        })
+    };
+    let meta = match std::fs::metadata(path) {
+        Ok(meta) => meta,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let target =
+                std::fs::read_link(path).map_or_else(|_| "?".into(), |t| t.display().to_string());
+            return refuse(format!(
+                "a symlink to {target}, which does not exist: a demo folder's demos are files"
+            ));
+        }
+        Err(e) => return Err(io(path)(e)),
+    };
+    if meta.is_file() {
+        return Ok(());
+    }
+    use std::os::unix::fs::FileTypeExt;
+    let kind = meta.file_type();
+    let what = if kind.is_dir() {
+        "a folder"
+    } else if kind.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "a device"
+    };
+    refuse(format!(
+        "{what}, not a file: a demo folder's demos are files (move it out of the folder)"
+    ))
 }
 
 /// The files of `dir` that [`read_folder`] reads as demos (`*.csv`, `*.npy` in any case, not
@@ -299,6 +339,16 @@ fn csv_from(
         message,
     };
     let header = reader.headers().cloned();
+    if reader
+        .get_ref()
+        .bytes()
+        .starts_with(&tandem_core::model::MAGIC)
+    {
+        return Err(csv_err(
+            "is a tandem model file (it starts with the model format's magic bytes), not a demo"
+                .into(),
+        ));
+    }
     if let Some(encoding) = utf16(reader.get_ref().bytes()) {
         return Err(csv_err(format!(
             "the file is {encoding} text; tandem reads CSV in UTF-8 (or ASCII): save it as UTF-8"
@@ -498,6 +548,11 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>, cells: Cells) 
         path: path.to_path_buf(),
         message: message.into(),
     };
+    if bytes.starts_with(&tandem_core::model::MAGIC) {
+        return Err(npy_err(
+            "is a tandem model file (it starts with the model format's magic bytes), not a demo",
+        ));
+    }
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err(npy_err("not a .npy file (bad magic)"));
     }
@@ -994,6 +1049,65 @@ pub(crate) mod tests {
         let e = csv_from(path, rows, Cells::Required, Some(&wanted)).unwrap_err();
         assert!(matches!(e, Error::Io { .. }), "{e}");
         assert!(e.to_string().contains("big.csv"), "{e}");
+    }
+
+    #[test]
+    fn a_model_file_among_the_demos_is_named_as_one() {
+        // `tandem train --out demos/x.csv` had put one there; the next training then failed on
+        // it with the csv crate's invalid-UTF-8 message.
+        let dir = tempfile::tempdir().unwrap();
+        let mut model = tandem_core::model::MAGIC.to_vec();
+        model.extend([0x03, 0x00, 0x04, 0x00, 0xff, 0x9c, 0x00, 0x00]);
+        for name in ["x.csv", "x.npy"] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, &model).unwrap();
+            let e = read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &names(&["x"]))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(name)
+                    && e.contains("is a tandem model file")
+                    && e.contains("not a demo"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_demo_that_is_not_a_file_is_named_not_read() {
+        // A FIFO had hung the training until killed; a dangling symlink said only "No such
+        // file or directory".
+        let dir = tempfile::tempdir().unwrap();
+        let good = file(dir.path(), "a.csv", "x\n1\n2\n");
+        let cols = names(&["x"]);
+        let fifo = dir.path().join("fifo.csv");
+        assert!(std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success());
+        let e = read_folder(dir.path(), &[], &cols).unwrap_err().to_string();
+        assert!(
+            e.contains(
+                "fifo.csv: a FIFO (named pipe), not a file: a demo folder's demos are files"
+            ),
+            "{e}"
+        );
+        std::fs::remove_file(&fifo).unwrap();
+        std::os::unix::fs::symlink("gone.csv", dir.path().join("link.csv")).unwrap();
+        let e = read_folder(dir.path(), &[], &cols).unwrap_err().to_string();
+        assert!(
+            e.contains("link.csv: a symlink to gone.csv, which does not exist"),
+            "{e}"
+        );
+        std::fs::remove_file(dir.path().join("link.csv")).unwrap();
+        std::fs::create_dir(dir.path().join("sub.csv")).unwrap();
+        let e = read_folder(dir.path(), &[], &cols).unwrap_err().to_string();
+        assert!(e.contains("sub.csv: a folder, not a file"), "{e}");
+        std::fs::remove_dir(dir.path().join("sub.csv")).unwrap();
+        // A symlink to a demo is read as the demo.
+        std::os::unix::fs::symlink(&good, dir.path().join("b.csv")).unwrap();
+        assert_eq!(read_folder(dir.path(), &[], &cols).unwrap().len(), 2);
     }
 
     #[test]

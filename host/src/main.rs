@@ -259,20 +259,23 @@ fn run(args: Args) -> anyhow::Result<()> {
             )?;
             writeln!(
                 out,
-                "N = {}, E = {}, M = {}, {}: median step {:.2} µs (p90 {:.2} µs) over {} steps; {:.2} % of a {:.0} Hz tick",
-                f.n, f.e, f.m, f.scalar, f.step_us, f.step_us_p90, f.steps, f.budget_share * 100.0,
+                "N = {}, E = {}, M = {}, {}: median step {:.2} µs (p90 {:.2} µs) over {} step{}; {:.2} % of a {:.0} Hz tick",
+                f.n, f.e, f.m, f.scalar, f.step_us, f.step_us_p90, f.steps,
+                if f.steps == 1 { "" } else { "s" }, f.budget_share * 100.0,
                 1.0 / (f.step_us / f.budget_share / 1e6)
             )?;
             if let (Some(ekf_us), Some(ratio)) = (f.ekf_step_us, f.ekf_ratio) {
                 writeln!(
                     out,
-                    "EKF (f64, same model and observations): median step {ekf_us:.2} µs; the EnKF step is {ratio:.1}x faster"
+                    "EKF (f64, same model and observations): median step {ekf_us:.2} µs; the EnKF step is {}",
+                    cli::speedup(ratio)
                 )?;
             }
             if let Some(paired) = f.ekf_ratio_paired {
                 writeln!(
                     out,
-                    "paired: the EnKF step is {paired:.1}x faster (median over {} rounds, each timing one pass of both over the same observations in turn: steadier where the machine's speed drifts)",
+                    "paired: the EnKF step is {} (median over {} rounds, each timing one pass of both over the same observations in turn: steadier where the machine's speed drifts)",
+                    cli::speedup(paired),
                     cli::PAIRED_ROUNDS
                 )?;
             }

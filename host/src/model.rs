@@ -1,6 +1,6 @@
 //! The trained model in memory, its `.tdm` file, and host-side filters over it.
 
-use crate::{error::count, io::write_atomic, Config, Error, Result};
+use crate::{config, error::count, io::write_atomic, Config, Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -92,11 +92,32 @@ impl Metadata {
         }
     }
 
-    /// Checks that the names fit `layout`: a name per space and a column per dof.
+    /// Checks that the names fit `layout`, a name per space and a column per dof, and are
+    /// names a config may give: each column once, no control character in a model or space
+    /// name, no `C` beside `C_var` in a task or joint space, `npy_columns` each once. (An
+    /// observed column named twice had been read into two dofs, the other never, with exit 0.)
     ///
     /// # Errors
     /// What does not fit, for [`Error::Metadata`].
     pub fn check<T: Real>(&self, layout: &Layout<T>) -> Result<(), String> {
+        self.fits(layout)?;
+        config::printable("", &self.name)?;
+        for (g, (space, names)) in layout.spaces.iter().zip(&self.spaces).enumerate() {
+            let at = format!("space {} (`{}`)", g + 1, names.name);
+            config::printable(&format!("space {}: ", g + 1), &names.name)?;
+            config::check_columns(&at, space.role, &names.columns)?;
+        }
+        let spaces: Vec<(&str, &[String])> = self
+            .spaces
+            .iter()
+            .map(|s| (s.name.as_str(), s.columns.as_slice()))
+            .collect();
+        config::check_across_spaces(&spaces)?;
+        config::check_npy_columns(&self.npy_columns)
+    }
+
+    /// A name per space and a column per dof of `layout`.
+    fn fits<T: Real>(&self, layout: &Layout<T>) -> Result<(), String> {
         if self.spaces.len() != layout.spaces.len() {
             return Err(format!(
                 "names {}, the model has {}",
@@ -457,6 +478,58 @@ mod tests {
         };
         assert!(matches!(err, Error::Metadata { .. }), "{err}");
         assert!(err.to_string().contains("names 2 columns"), "{err}");
+    }
+
+    #[test]
+    fn names_a_config_may_not_give_are_refused_in_a_model_file_too() {
+        // An edited file whose observed columns named `obj_x` twice had been read into two
+        // dofs, `obj_y` never, with exit 0; a control character in its name reached the
+        // terminal from `tandem inspect`.
+        let data = crate::datasets::generate_sized("ur5", 1, 6).unwrap();
+        let config = Config::built_in("ur5").unwrap();
+        let model = crate::train(&data.train, &config).unwrap();
+        type Edit = fn(&mut Config);
+        let cases: [(Edit, &str); 6] = [
+            (
+                |c| c.spaces[0].columns[1] = "obj_x".into(),
+                "space 1 (`object`): column `obj_x` is named twice (columns 1 and 2)",
+            ),
+            (
+                |c| c.spaces[1].columns[0] = "obj_z".into(),
+                "column `obj_z` is named twice: space 1 (`object`) column 3 and space 2 \
+                 (`end-effector`) column 1",
+            ),
+            (
+                |c| c.name = "ur\u{1b}[2J5".into(),
+                "name `ur\\u{1b}[2J5` holds a control character",
+            ),
+            (
+                |c| c.spaces[2].name = "object".into(),
+                "spaces 1 and 3 are both named `object`",
+            ),
+            (
+                |c| c.spaces[2].columns[1] = "q1_var".into(),
+                "columns `q1` and `q1_var` would share infer's column",
+            ),
+            (
+                |c| c.npy_columns = vec!["a".into(), "a".into()],
+                "npy_columns: `a` is named twice",
+            ),
+        ];
+        for (edit, needle) in cases {
+            let mut edited = model.clone();
+            edit(&mut edited.config);
+            let Err(err) = ModelFile::from_bytes(edited.file_bytes().unwrap(), Path::new("m.tdm"))
+            else {
+                panic!("accepted: {needle}");
+            };
+            assert!(matches!(err, Error::Metadata { .. }), "{err}");
+            let text = err.to_string();
+            assert!(
+                text.starts_with("m.tdm: ") && text.contains(needle),
+                "{text}"
+            );
+        }
     }
 
     #[test]

@@ -59,6 +59,20 @@ fn bench_takes_a_model_or_a_config_not_both() {
     assert_fails(&out, 2, &["--model", "--config", "cannot be used with"]);
 }
 
+#[test]
+fn bench_says_slower_when_the_enkf_step_is_slower() {
+    // A ratio of 0.45 had read "the EnKF step is 0.5x faster".
+    assert_eq!(tandem_host::cli::speedup(0.45), "2.2x slower");
+    assert_eq!(tandem_host::cli::speedup(7.14), "7.1x faster");
+    assert_eq!(tandem_host::cli::speedup(1.0), "1.0x faster");
+    // One step is "1 step", and the paired line is there at so few steps.
+    let out = tandem(&["bench", "--config", "handwriting", "--steps", "1", "--ekf"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(text.contains(" over 1 step; "), "{text}");
+    assert!(text.contains("paired: the EnKF step is "), "{text}");
+}
+
 /// A config observing `x` with task space `y`, five basis functions each.
 const XY_CONFIG: &str = r#"name = "xy"
 rate_hz = 120
@@ -149,6 +163,56 @@ fn status_counts(csv: &str) -> std::collections::BTreeMap<String, usize> {
         *counts.entry(status).or_insert(0) += 1;
     }
     counts
+}
+
+#[test]
+fn infer_warns_of_an_observed_column_empty_in_every_row() {
+    // Exit 0 and every row `missing`, without a word: the outputs were the prior, open loop.
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    let text: String = std::iter::once("x,y\n".to_string())
+        .chain((0..30).map(|k| format!(",{}\n", k as f64 / 30.0)))
+        .collect();
+    std::fs::write(dir.path().join("empty.csv"), text).unwrap();
+    let out = infer_xy(dir.path(), "empty.csv", &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let counts = status_counts(&stdout(&out));
+    assert_eq!(counts.get("missing"), Some(&30), "{counts:?}");
+    let err = stderr(&out);
+    assert!(
+        err.contains("empty.csv: no sample has an observed value (x empty in all 30 rows)")
+            && err.contains("the model's prior, played open loop"),
+        "{err}"
+    );
+    // An input with its values: no such word.
+    write_xy(&dir.path().join("in.csv"), &reaches(1, 30)[0]);
+    let out = infer_xy(dir.path(), "in.csv", &[]);
+    assert!(!stderr(&out).contains("observed value"), "{}", stderr(&out));
+}
+
+#[test]
+fn infer_warns_when_the_phase_ends_with_much_of_the_input_to_come() {
+    // A demo at a tenth of the training pace had reached phase 1 at 40 % of its rows, and sat
+    // there, without a word.
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    let slow: Vec<(f64, f64)> = reaches(1, 30)[0]
+        .iter()
+        .flat_map(|&r| std::iter::repeat_n(r, 10))
+        .collect();
+    write_xy(&dir.path().join("slow.csv"), &slow);
+    let out = infer_xy(dir.path(), "slow.csv", &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains("slow.csv: the phase reached the end of the motion at row ")
+            && err.contains("of 300 after it: the input runs slower than the model follows"),
+        "{err}"
+    );
+    // At the training pace: no such word.
+    write_xy(&dir.path().join("in.csv"), &reaches(1, 30)[0]);
+    let out = infer_xy(dir.path(), "in.csv", &[]);
+    assert!(!stderr(&out).contains("phase reached"), "{}", stderr(&out));
 }
 
 #[test]
@@ -350,6 +414,28 @@ fn eval_refuses_a_test_demo_of_one_sample() {
         ],
     );
     assert_fails(&out, 1, &["d1.csv: 1 sample: a test demo needs at least 2"]);
+}
+
+#[test]
+fn eval_refuses_one_folder_as_both_train_and_test() {
+    // In-sample scores had been printed as any others, the heading naming only --train.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(dir.path(), "train", &reaches(5, 30));
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "eval", "--config", "xy.toml", "--train", "train", "--test", "./train/",
+        ],
+    );
+    assert_fails(
+        &out,
+        2,
+        &[
+            "--train train and --test ./train/ are one folder: the scores would be those of the \
+           training demos",
+        ],
+    );
 }
 
 #[test]
@@ -663,9 +749,7 @@ fn train_and_infer_read_only_the_configs_columns_so_text_in_others_is_no_error()
 
     let out = tandem_in(
         dir.path(),
-        &[
-            "eval", "--config", "xy.toml", "--train", "demos", "--test", "demos",
-        ],
+        &["eval", "--config", "xy.toml", "--train", "demos"],
     );
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
@@ -1135,6 +1219,16 @@ fn an_output_that_is_one_of_the_commands_inputs_is_refused_before_the_work() {
             &args.each_ref().map(String::as_str),
             &format!("{out}: --out is a demo in the --demos folder demos; give another file"),
         );
+    }
+    // A model named like a demo (it had been written, and the next training on its folder
+    // failed on it with an invalid-UTF-8 message).
+    for out in ["demos/new.csv", "m.NPY"] {
+        let args = train(out);
+        refused(
+            &args.each_ref().map(String::as_str),
+            &format!("{out}: --out names a demo file (*.csv, *.npy), not a model file"),
+        );
+        assert!(!d.join(out).exists(), "{out} was written");
     }
 
     // eval: the config, a demo of --train or --test, and the report's files.
