@@ -18,6 +18,17 @@ use std::{
 };
 use tandem_core::{Real, Role};
 
+/// Where `--config PATH` is read from, as [`Config::load`] decides: the file `PATH`, or the
+/// built-in config of that name when there is nothing (or a folder) at `PATH`. `tandem train`
+/// prints it: a file named `ur5` in the working folder is read in place of the built-in.
+pub fn config_source(path: &Path) -> String {
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_dir()) {
+        format!("file {}", path.display())
+    } else {
+        format!("built-in {}", path.display())
+    }
+}
+
 /// `tandem train`: read, train, write atomically; returns the summary text. `out` is checked
 /// first, as [`check_train_outputs`] does but for the config file, which is not known here.
 ///
@@ -145,8 +156,9 @@ fn infer_in<T: Real>(
     if let Some(k) = forecast_at {
         if k >= rows.len() {
             return Err(Error::Usage(format!(
-                "--forecast {k}: the input has {}",
-                count(rows.len(), "sample")
+                "--forecast {k}: the input has {}, counted from 0: give 0 ..= {}",
+                count(rows.len(), "sample"),
+                rows.len() - 1
             )));
         }
     }
@@ -1162,6 +1174,20 @@ fn percentile(times: &[f64], pct: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_config_source_is_the_file_when_there_is_one() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(config_source(Path::new("ur5")), "built-in ur5");
+        let file = dir.path().join("ur5");
+        std::fs::write(&file, "").unwrap();
+        assert_eq!(config_source(&file), format!("file {}", file.display()));
+        // A folder of that name does not hide the built-in (as `Config::load`).
+        assert_eq!(
+            config_source(dir.path()),
+            format!("built-in {}", dir.path().display())
+        );
+    }
 
     #[test]
     fn an_observed_column_empty_in_every_row_is_named() {

@@ -227,7 +227,20 @@ impl Config {
         // Not `is_file`, which is false for a pipe or a device.
         let folder = match std::fs::metadata(path) {
             Ok(meta) if !meta.is_dir() => {
-                let text = std::fs::read_to_string(path).map_err(crate::error::io(path))?;
+                let bytes = std::fs::read(path).map_err(crate::error::io(path))?;
+                let text = String::from_utf8(bytes).map_err(|e| {
+                    let message = match crate::io::utf16(e.as_bytes()) {
+                        Some(encoding) => format!(
+                            "the file is {encoding} text; tandem reads configs in UTF-8 (or \
+                             ASCII): save it as UTF-8"
+                        ),
+                        None => format!("not UTF-8 text: {}", e.utf8_error()),
+                    };
+                    Error::Config {
+                        path: path.to_path_buf(),
+                        message,
+                    }
+                })?;
                 return Self::parse(&text, path);
             }
             Ok(_) => true,
@@ -513,6 +526,33 @@ const TOML_CONTEXT: usize = 40;
 /// column, what is wrong), but with a line longer than 2 × [`TOML_CONTEXT`] characters cut to
 /// those around the column (a 1.9 MB line had been printed twice, in full).
 fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    // A top-level key written below a table's header is read as one of the table's keys.
+    let hint = TOP_LEVEL_KEYS
+        .iter()
+        .find(|k| e.message().starts_with(&format!("unknown field `{k}`")))
+        .map_or(String::new(), |k| {
+            format!(
+                "\n`{k}` is a key of the file's top level: the keys after a `[table]` line \
+                 belong to that table, so write it above the first one"
+            )
+        });
+    format!("{}{hint}", toml_text(text, e).trim_end())
+}
+
+/// The config's own keys (those outside any `[table]`).
+const TOP_LEVEL_KEYS: [&str; 8] = [
+    "name",
+    "dataset",
+    "rate_hz",
+    "seed",
+    "ensemble",
+    "scalar",
+    "npy_columns",
+    "ridge",
+];
+
+/// The parser's message with a long line cut, for [`toml_message`].
+fn toml_text(text: &str, e: &toml::de::Error) -> String {
     let full = e.to_string();
     let Some(span) = e.span() else {
         return full;
@@ -1288,6 +1328,23 @@ mod tests {
     }
 
     #[test]
+    fn a_top_level_key_below_a_table_is_said_to_be_one() {
+        // `seed = 5` after `[lmo]` had said only "unknown field `seed`, expected `order` or
+        // `ridge`".
+        let err = with("[lmo]", "[lmo]\nseed = 5").unwrap_err().to_string();
+        assert!(err.contains("unknown field `seed`"), "{err}");
+        assert!(
+            err.ends_with(
+                "`seed` is a key of the file's top level: the keys after a `[table]` line belong \
+                 to that table, so write it above the first one"
+            ),
+            "{err}"
+        );
+        let err = with("[lmo]", "[lmo]\ncolour = 1").unwrap_err().to_string();
+        assert!(!err.contains("top level"), "{err}");
+    }
+
+    #[test]
     fn a_ridge_that_outweighs_the_demos_is_refused() {
         // ridge = 1e300 trained weights of 0: a fit rms as large as the data, exit 0.
         let why = "need 0 ..= 1 (it is relative to the mean diagonal of the fit's Gram matrix: \
@@ -1351,6 +1408,28 @@ mod tests {
     }
 
     #[cfg(unix)]
+    #[test]
+    fn a_utf16_config_is_named_as_such() {
+        // It had said `stream did not contain valid UTF-8`.
+        let dir = tempfile::tempdir().unwrap();
+        let (_, text) = BUILT_IN[0];
+        let le: Vec<u8> = [0xFF, 0xFE]
+            .into_iter()
+            .chain(text.encode_utf16().flat_map(u16::to_le_bytes))
+            .collect();
+        let p = dir.path().join("u.toml");
+        std::fs::write(&p, le).unwrap();
+        let err = Config::load(&p).unwrap_err().to_string();
+        assert!(
+            err.contains("u.toml: the file is UTF-16 (little-endian) text")
+                && err.contains("save it as UTF-8"),
+            "{err}"
+        );
+        std::fs::write(&p, b"name = \"\xff\"\n").unwrap();
+        let err = Config::load(&p).unwrap_err().to_string();
+        assert!(err.contains("u.toml: not UTF-8 text: "), "{err}");
+    }
+
     #[test]
     fn a_config_from_a_fifo_is_read() {
         // As `--config <(cat x.toml)` gives: /dev/fd/63, a pipe.

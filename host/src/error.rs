@@ -32,10 +32,15 @@ pub enum Error {
         message: String,
     },
     /// A demo folder holds no demo files.
-    #[error("{path}: no demo files (*.csv or *.npy) found")]
+    #[error(
+        "{path}: no demo files (*.csv or *.npy) found{}",
+        subfolders_hint(subfolders)
+    )]
     EmptyFolder {
         /// The folder.
         path: PathBuf,
+        /// Its subfolders that hold demo files (they are not read).
+        subfolders: Vec<String>,
     },
     /// Two files of a demo folder have one name, differing only in the extension, so they would
     /// be the same demo twice.
@@ -219,6 +224,18 @@ pub(crate) fn sci(v: f64) -> String {
 pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
     let path = path.into();
     move |source| Error::Io { path, source }
+}
+
+/// What [`Error::EmptyFolder`] says of the subfolders holding demos: none, or which to give.
+fn subfolders_hint(subfolders: &[String]) -> String {
+    match subfolders {
+        [] => String::new(),
+        [one] => format!("; its subfolder {one} holds some (subfolders are not read: give it)"),
+        more => format!(
+            "; its subfolders {} hold some (subfolders are not read: give one)",
+            crate::io::listed(more)
+        ),
+    }
 }
 
 /// The one-line message the command line prints for `err`: its own text, then each cause's

@@ -139,8 +139,19 @@ pub fn listed<S: AsRef<str>>(names: &[S]) -> String {
 pub fn read_folder(dir: &Path, npy_columns: &[String], wanted: &[String]) -> Result<Vec<Demo>> {
     let paths = demo_files(dir)?;
     if paths.is_empty() {
+        let mut subfolders: Vec<String> = std::fs::read_dir(dir)
+            .map(|entries| {
+                entries
+                    .filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|p| p.is_dir() && demo_files(p).is_ok_and(|f| !f.is_empty()))
+                    .map(|p| p.display().to_string())
+                    .collect()
+            })
+            .unwrap_or_default();
+        subfolders.sort();
         return Err(Error::EmptyFolder {
             path: dir.to_path_buf(),
+            subfolders,
         });
     }
     let mut stems = std::collections::HashMap::new();
@@ -282,6 +293,13 @@ fn kept(path: &Path, columns: &[String], wanted: Option<&[String]>) -> Result<Ve
     if let Some(absent) = wanted.iter().find(|w| !columns.contains(w)) {
         let named: Vec<&String> = columns.iter().filter(|c| !c.is_empty()).collect();
         let mut available = listed(&named);
+        // A comment line above the header: read as the header.
+        if columns.first().is_some_and(|c| c.starts_with('#')) {
+            available = format!(
+                "{available}; its first line starts with `#`: tandem reads the first line as the \
+                 header, so remove the comment lines above it"
+            );
+        }
         // One column whose name holds another separator: the file is not comma-separated.
         if let [only] = columns {
             let other = if only.contains(';') {
@@ -469,7 +487,7 @@ impl<R: std::io::Read> std::io::Read for Kept<R> {
 
 /// The encoding of a UTF-16 file from its first bytes (a byte-order mark, or ASCII text with a
 /// zero byte after or before every character), `None` for anything else.
-fn utf16(start: &[u8]) -> Option<&'static str> {
+pub(crate) fn utf16(start: &[u8]) -> Option<&'static str> {
     match start {
         [0xFF, 0xFE, ..] => return Some("UTF-16 (little-endian)"),
         [0xFE, 0xFF, ..] => return Some("UTF-16 (big-endian)"),
@@ -568,18 +586,35 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>, cells: Cells) 
         .get(start..start + header_len)
         .and_then(|h| std::str::from_utf8(h).ok())
         .ok_or_else(|| npy_err("truncated header"))?;
+    // Keys quoted as numpy writes them ('descr'), or in double quotes, which it reads too.
     let field = |key: &str| -> Option<&str> {
-        let at = header.find(&format!("'{key}'"))? + key.len() + 2;
+        let at = header
+            .find(&format!("'{key}'"))
+            .or_else(|| header.find(&format!("\"{key}\"")))?
+            + key.len()
+            + 2;
         let rest = header[at..].trim_start().strip_prefix(':')?.trim_start();
         Some(rest)
     };
     let descr = field("descr").ok_or_else(|| npy_err("header has no 'descr'"))?;
-    let width = if descr.starts_with("'<f8'") {
-        8
-    } else if descr.starts_with("'<f4'") {
-        4
-    } else {
-        return Err(npy_err("dtype must be '<f8' or '<f4'"));
+    let dtype = descr
+        .strip_prefix(['\'', '"'])
+        .and_then(|d| d.split(['\'', '"']).next())
+        .unwrap_or(descr);
+    let width = match dtype {
+        "<f8" => 8,
+        "<f4" => 4,
+        _ => {
+            let what = match dtype {
+                ">f8" | ">f4" => " (big-endian)",
+                _ => "",
+            };
+            return Err(npy_err(&format!(
+                "dtype `{}`{what}: tandem reads little-endian float64 or float32 ('<f8', '<f4'); \
+                 convert it with numpy's arr.astype('<f8')",
+                shown(dtype)
+            )));
+        }
     };
     let fortran = field("fortran_order").is_some_and(|v| v.starts_with("True"));
     let shape_text = field("shape").ok_or_else(|| npy_err("header has no 'shape'"))?;
@@ -594,9 +629,13 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>, cells: Cells) 
         .map(|s| s.parse().map_err(|_| npy_err("malformed shape")))
         .collect::<Result<_>>()?;
     let [rows, cols] = dims[..] else {
+        let hint = match dims[..] {
+            [k] => format!(": {k} values in a row; one column of samples is shape ({k}, 1)"),
+            _ => String::new(),
+        };
         return Err(npy_err(&format!(
-            "array must be 2-D (samples × columns), found {} dimensions",
-            dims.len()
+            "array must be 2-D (samples × columns), found {}{hint}",
+            count(dims.len(), "dimension")
         )));
     };
     if cols == 0 {
@@ -606,7 +645,13 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>, cells: Cells) 
         )));
     }
     if cols != columns.len() {
-        return Err(npy_err(&names.mismatch(cols)));
+        let mut message = names.mismatch(cols);
+        if rows == columns.len() && rows >= 2 && cols > rows {
+            message.push_str(&format!(
+                " (the array is ({rows}, {cols}): transposed? Its rows must be the samples)"
+            ));
+        }
+        return Err(npy_err(&message));
     }
     let data = &bytes[start + header_len..];
     let needed = rows
@@ -1111,6 +1156,19 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_comment_line_above_the_header_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "c.csv", "# recorded 2023\nx,y\n1,2\n");
+        let e = read_demo(&p, NpyColumns::Config(&[]), Cells::Required, &names(&["x"]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("missing column `x`") && e.contains("its first line starts with `#`"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn a_utf16_csv_is_named_as_such() {
         let dir = tempfile::tempdir().unwrap();
         let text = "x,y\n1,2\n";
@@ -1400,6 +1458,20 @@ pub(crate) mod tests {
             read_folder(dir.path(), &[], &[]),
             Err(Error::EmptyFolder { .. })
         ));
+        // Demos in subfolders only: it names them (it had said only "no demo files").
+        std::fs::create_dir(dir.path().join("train")).unwrap();
+        std::fs::create_dir(dir.path().join("notes")).unwrap();
+        file(&dir.path().join("train"), "a.csv", "x\n1\n");
+        let e = read_folder(dir.path(), &[], &[]).unwrap_err().to_string();
+        let train = dir.path().join("train");
+        assert!(
+            e.ends_with(&format!(
+                "no demo files (*.csv or *.npy) found; its subfolder {} holds some (subfolders \
+                 are not read: give it)",
+                train.display()
+            )),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1420,6 +1492,60 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string()
             .contains("data bytes"));
+    }
+
+    #[test]
+    fn npy_refusals_name_what_the_file_holds() {
+        // They had said `dtype must be '<f8' or '<f4'`, `found 1 dimensions`, or only the
+        // column count for a transposed array; a header in double quotes had no 'descr'.
+        let dir = tempfile::tempdir().unwrap();
+        let cols = names(&["a", "b", "c"]);
+        let good = npy_bytes(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        // The header edited (to text of the same length), the data as they are.
+        let edited = |from: &str, to: &str| {
+            let end = 10 + usize::from(u16::from_le_bytes([good[8], good[9]]));
+            let header = std::str::from_utf8(&good[10..end]).unwrap();
+            let header = header.replacen(from, to, 1);
+            assert_eq!(header.len(), end - 10, "{header}");
+            [&good[..10], header.as_bytes(), &good[end..]].concat()
+        };
+        let refusal = |bytes: Vec<u8>| {
+            let p = dir.path().join("a.npy");
+            std::fs::write(&p, bytes).unwrap();
+            read_npy(&p, &cols).map(|d| d.samples)
+        };
+        let err = |bytes| refusal(bytes).unwrap_err().to_string();
+        let e = err(edited("'<f8'", "'>f8'"));
+        assert!(
+            e.contains("dtype `>f8` (big-endian): tandem reads little-endian"),
+            "{e}"
+        );
+        let e = err(edited("'<f8'", "'<i8'"));
+        assert!(
+            e.contains("dtype `<i8`: ") && e.contains("astype('<f8')"),
+            "{e}"
+        );
+        let e = err(edited("(2, 3)", "(6,)  "));
+        assert!(
+            e.contains(
+                "found 1 dimension: 6 values in a row; one column of samples is shape (6, 1)"
+            ),
+            "{e}"
+        );
+        let e = err(npy_bytes(3, 8, &[0.5; 24]));
+        assert!(
+            e.contains("transposed? Its rows must be the samples"),
+            "{e}"
+        );
+        // Double-quoted keys and values, as numpy also reads.
+        let quoted = edited(
+            "{'descr': '<f8', 'fortran_order': False, 'shape'",
+            "{\"descr\": \"<f8\", \"fortran_order\": False, \"shape\"",
+        );
+        assert_eq!(
+            refusal(quoted).unwrap(),
+            vec![vec![1.0, 2.0, 3.0], vec![4.0, 5.0, 6.0]]
+        );
     }
 
     #[test]

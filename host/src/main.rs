@@ -181,9 +181,14 @@ fn run(args: Args) -> anyhow::Result<()> {
             // The config's own errors first, then the outputs', both before the work.
             let loaded = Config::load(&config)?;
             cli::check_train_outputs(&config, &demos, &path)?;
+            let config_path = config;
             let config = loaded;
             let summary = cli::train(&config, &demos, &path)?;
-            write!(out, "{summary}")?;
+            // The config's source second: a file named like a built-in config is read instead.
+            let (first, rest) = summary.split_once('\n').unwrap_or((&summary, ""));
+            writeln!(out, "{first}")?;
+            writeln!(out, "config     {}", cli::config_source(&config_path))?;
+            write!(out, "{rest}")?;
         }
         Command::Infer {
             model,

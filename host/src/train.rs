@@ -414,6 +414,10 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     let mut phi_cache: Vec<Option<(usize, DMatrix<f64>)>> = vec![None; config.spaces.len()];
     for demo in demos {
         let t = demo.len();
+        // A file of a header alone: said as infer and eval say it.
+        if let (0, Some(path)) = (t, &demo.path) {
+            return Err(Error::NoSamples { path: path.clone() });
+        }
         if t < largest.max(2) {
             return Err(Error::TooShort {
                 demo: demo.origin(),

@@ -645,6 +645,33 @@ fn the_forecast_file_is_named_as_the_help_says() {
     assert_eq!(forecast.lines().count(), 1 + 19);
     let help = stdout(&tandem(&["infer", "--help"]));
     assert!(help.contains("pred.csv gives pred.forecast.csv"), "{help}");
+    // The sample index counts from 0 (`--forecast 30` had said only that there are 30).
+    let out = infer_xy(dir.path(), "in.csv", &["--forecast", "30"]);
+    assert_fails(
+        &out,
+        2,
+        &["--forecast 30: the input has 30 samples, counted from 0: give 0 ..= 29"],
+    );
+}
+
+#[test]
+fn training_on_a_demo_of_a_header_alone_says_it_has_no_samples() {
+    // It had said `0 samples, but space `hand` has 5 basis functions`.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    write_folder(dir.path(), "demos", &reaches(3, 30));
+    std::fs::write(dir.path().join("demos/empty.csv"), "x,y\n").unwrap();
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "train", "--config", "xy.toml", "--demos", "demos", "--out", "m.tdm",
+        ],
+    );
+    assert_fails(
+        &out,
+        1,
+        &["empty.csv: no samples (the file has no data rows)"],
+    );
 }
 
 #[test]
@@ -737,6 +764,12 @@ fn train_and_infer_read_only_the_configs_columns_so_text_in_others_is_no_error()
     let dir = tempfile::tempdir().unwrap();
     let out = train_xy_written(dir.path(), &reaches(5, 30), write_logged_xy);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    // It says which config it read: the file, not a built-in of that name.
+    assert!(
+        stdout(&out).lines().nth(1) == Some("config     file xy.toml"),
+        "{}",
+        stdout(&out)
+    );
     assert_eq!(
         std::fs::read(dir.path().join("model.tdm")).unwrap(),
         std::fs::read(plain.path().join("model.tdm")).unwrap(),
