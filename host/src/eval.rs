@@ -774,6 +774,12 @@ pub fn table(eval: &Evaluation) -> String {
     for (name, why) in &eval.skipped {
         let _ = writeln!(s, "{name:<12} not run: {why}");
     }
+    // The paper's definitions, which can put the task MAE above its RMSE.
+    let _ = writeln!(
+        s,
+        "(task MAE sums the axes' absolute errors, eq. 35; joint MAE averages the joints'; RMSE \
+         is of the whole error vector)"
+    );
     s
 }
 

@@ -601,9 +601,13 @@ fn npy(path: &Path, names: NpyColumns, wanted: Option<&[String]>, cells: Cells) 
         .strip_prefix(['\'', '"'])
         .and_then(|d| d.split(['\'', '"']).next())
         .unwrap_or(descr);
+    // `=` is the writing machine's order: little-endian on the machines tandem runs on.
+    let native = cfg!(target_endian = "little");
     let width = match dtype {
         "<f8" => 8,
         "<f4" => 4,
+        "=f8" if native => 8,
+        "=f4" if native => 4,
         _ => {
             let what = match dtype {
                 ">f8" | ">f4" => " (big-endian)",
@@ -1537,6 +1541,8 @@ pub(crate) mod tests {
             e.contains("transposed? Its rows must be the samples"),
             "{e}"
         );
+        // Native order, on this little-endian machine.
+        assert_eq!(refusal(edited("'<f8'", "'=f8'")).unwrap().len(), 2);
         // Double-quoted keys and values, as numpy also reads.
         let quoted = edited(
             "{'descr': '<f8', 'fortran_order': False, 'shape'",

@@ -45,7 +45,8 @@ enum Command {
         /// Model file.
         #[arg(long)]
         model: PathBuf,
-        /// Demo file (CSV or .npy); empty cells (NaN in a .npy) are missing values.
+        /// Demo file (CSV or .npy), or `-` for a CSV on standard input; empty cells (NaN in a
+        /// .npy) are missing values.
         #[arg(long)]
         input: PathBuf,
         /// Output CSV (default: standard output).
@@ -196,6 +197,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             out: path,
             forecast,
         } => {
+            // `-` is standard input, as for most tools (it had been a file named `-`).
+            let input = if input.as_os_str() == "-" {
+                PathBuf::from("/dev/stdin")
+            } else {
+                input
+            };
             for warning in cli::infer(&model, &input, path.as_deref(), forecast, &mut out)? {
                 eprintln!("warning: {warning}");
             }

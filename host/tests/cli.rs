@@ -216,6 +216,28 @@ fn infer_warns_when_the_phase_ends_with_much_of_the_input_to_come() {
 }
 
 #[test]
+fn infer_reads_standard_input_for_an_input_of_dash() {
+    // `--input -` had been a file named `-`: `-: No such file or directory`.
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    write_xy(&dir.path().join("in.csv"), &reaches(1, 30)[0]);
+    let from_file = infer_xy(dir.path(), "in.csv", &[]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["infer", "--model", "model.tdm", "--input", "-"])
+        .current_dir(dir.path())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let text = std::fs::read(dir.path().join("in.csv")).unwrap();
+    std::io::Write::write_all(&mut child.stdin.take().unwrap(), &text).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(stdout(&out), stdout(&from_file));
+}
+
+#[test]
 fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
     let dir = tempfile::tempdir().unwrap();
     // Demos constant and identical in the observed dof (the task dof tells them apart, as

@@ -258,4 +258,11 @@ fn a_report_written_again_leaves_no_figure_of_the_report_before() {
         std::fs::read_to_string(dir.path().join("notes.svg")).unwrap(),
         "mine"
     );
+    // The table says how its MAE and RMSE are defined (a task MAE above its RMSE had read as
+    // a bug).
+    let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(
+        report.contains("(task MAE sums the axes' absolute errors, eq. 35; joint MAE averages"),
+        "{report}"
+    );
 }
