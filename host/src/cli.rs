@@ -225,7 +225,24 @@ fn infer_in<T: Real>(
         )],
         (None, None) => Vec::new(),
     };
-    warnings.extend(refused_warning(input, &steps, from, &observed));
+    if let Some(warning) = refused_warning(input, &steps, from, &observed) {
+        // Refused on its own mean trajectory too: the model, not the input.
+        let own = refusals_on_own_trajectory::<T>(file, model, rows.len())?;
+        warnings.push(if own > 0 {
+            let (head, _) = warning
+                .split_once(": are the input's units")
+                .unwrap_or((&warning, ""));
+            format!(
+                "{head}. The model refuses {own} of {} updates on its own mean trajectory too, \
+                 so the cause is the model, not the input: an ill-conditioned fit (`ridge = 0`, \
+                 or many wide basis functions) or demos alike in the observed columns; retrain \
+                 with a `ridge` (e.g. 1e-6), fewer or narrower bases, or demos that differ",
+                rows.len()
+            )
+        } else {
+            warning
+        });
+    }
     warnings.extend(empty_columns_warning(input, &rows, &observed));
     // Unless a warning above explains it (a glitch or other units can send the phase to its
     // end; with no observed value it runs open loop).
@@ -308,6 +325,39 @@ fn refused_warning<T: Real>(
         at(first),
         observed.join(", ")
     ))
+}
+
+/// The observed spaces' trajectory at the ensemble mean of `filter`'s model, over `t` samples
+/// evenly spaced in phase: the observations a model fits best.
+fn own_trajectory<T: Real>(filter: &HostFilter<T>, t: usize) -> Vec<Vec<f64>> {
+    let phases: Vec<f64> = (0..t).map(|k| crate::train::phase_of(k, t)).collect();
+    let mut rows = vec![Vec::new(); t];
+    for (g, s) in filter.layout().spaces.iter().enumerate() {
+        if s.role == Role::Observed {
+            for (row, v) in rows.iter_mut().zip(infer::forecast(filter, g, &phases)) {
+                row.extend(v);
+            }
+        }
+    }
+    rows
+}
+
+/// How many of `t` updates a fresh filter of `file` refuses on its model's own mean trajectory
+/// ([`own_trajectory`]): more than none, and the refusals of an input are the model's doing.
+fn refusals_on_own_trajectory<T: Real>(file: &ModelFile, model: &Path, t: usize) -> Result<usize> {
+    let mut filter: HostFilter<T> = file.filter(model)?;
+    let rows = own_trajectory(&filter, t);
+    Ok(rows
+        .iter()
+        .filter(|row| {
+            matches!(
+                infer::step_row(&mut filter, row),
+                Err(tandem_core::Error::Collapsed
+                    | tandem_core::Error::NotPositiveDefinite
+                    | tandem_core::Error::Overflow)
+            )
+        })
+        .count())
 }
 
 /// `tandem infer`'s word on observed columns empty in every row (a sensor that never reported,
@@ -1040,17 +1090,10 @@ fn bench_in<T: Real>(
     let path = Path::new("<bench>");
     let mut filter: HostFilter<T> = file.filter(path)?;
     // Observations: the ensemble-mean trajectory of the observed spaces over 400 samples.
-    let layout = filter.layout().clone();
-    let t = 400;
-    let phases: Vec<f64> = (0..t).map(|k| crate::train::phase_of(k, t)).collect();
-    let mut rows = vec![Vec::new(); t];
-    for (g, s) in layout.spaces.iter().enumerate() {
-        if s.role == Role::Observed {
-            for (row, v) in rows.iter_mut().zip(infer::forecast(&filter, g, &phases)) {
-                row.extend(v.iter().map(|&x| T::from_f64(x)));
-            }
-        }
-    }
+    let rows: Vec<Vec<T>> = own_trajectory(&filter, 400)
+        .into_iter()
+        .map(|r| r.into_iter().map(T::from_f64).collect())
+        .collect();
     let times = time_steps(
         steps,
         &rows,

@@ -258,6 +258,15 @@ fn infer_names_a_refused_update_instead_of_calling_the_sample_missing() {
         "{counts:?}"
     );
     assert_eq!(counts.values().sum::<usize>(), 40);
+    // The model refuses its own mean trajectory too: it is blamed, not the input's units (an
+    // ill-conditioned model had been met with "are the input's units … those of the training
+    // demos?").
+    let err = stderr(&out);
+    assert!(
+        err.contains("on its own mean trajectory too, so the cause is the model, not the input")
+            && !err.contains("units"),
+        "{err}"
+    );
     let help = stdout(&tandem(&["infer", "--help"]));
     for status in [
         "accepted",
