@@ -22,15 +22,24 @@ fn main() {
     let assets = env::var_os("TANDEM_BOARD_ASSETS")
         .filter(|dir| !dir.is_empty())
         .map_or_else(|| here.join("assets"), |dir| here.join(dir));
+    // A plain message and exit status 1, not a panic's backtrace: cargo prints it as the
+    // build's error.
     for file in ["model.tdm", "recording.f32"] {
         let path = assets.join(file);
-        assert!(
-            path.is_file(),
-            "TANDEM_BOARD_ASSETS: {} is not a file",
-            path.display()
-        );
+        if !path.is_file() {
+            eprintln!(
+                "error: {} is not a file: the image carries the model.tdm and recording.f32 of \
+                 the folder TANDEM_BOARD_ASSETS names (board/assets when unset); make_assets \
+                 writes both",
+                path.display()
+            );
+            std::process::exit(1);
+        }
     }
-    let assets = assets.to_str().expect("TANDEM_BOARD_ASSETS: a UTF-8 path");
+    let Some(assets) = assets.to_str() else {
+        eprintln!("error: TANDEM_BOARD_ASSETS must be a UTF-8 path");
+        std::process::exit(1);
+    };
     println!("cargo:rustc-env=TANDEM_BOARD_ASSETS_DIR={assets}");
     println!("cargo:rerun-if-env-changed=TANDEM_BOARD_ASSETS");
 }

@@ -16,9 +16,11 @@ control leaves those ranges other than by a call (calls, e.g. to `Filter::predic
 about a minute; `--ticks K` counts the first K ticks only (then the run goes on uncounted, so
 the output is still compared), `--no-count` skips the counting and takes a few seconds.
 
-Exit status: 0 when the image finished (TANDEM_STATUS = 1) and its output matches (and, with
---deny-over-budget, no step exceeded the budget), 1 otherwise, 2 when unicorn is missing.
-Prints `stack_used BYTES` for size.sh.
+Exit status: 0 when the image finished (TANDEM_STATUS = 1), its output matches and its stack
+kept within its region (and, with --deny-over-budget, no step exceeded the budget); otherwise 1,
+after one `error: ...` line per reason (verdict.py: a crash with its pc and sp, a stack that
+filled its region, a refused model's fault code in words, a missing or different EXPECTED, a
+step over budget); 2 when unicorn is missing. Prints `stack_used BYTES` for size.sh.
 """
 import argparse
 import os
@@ -28,10 +30,11 @@ import sys
 from pathlib import Path
 
 from elfinfo import Elf, cstr, demangle
+from verdict import ERROR_RS, STATUS, Run, fault_names, problems
 
 try:
     from unicorn import (UC_ARCH_ARM, UC_HOOK_BLOCK, UC_HOOK_INTR, UC_MODE_MCLASS,
-                         UC_MODE_THUMB, Uc)
+                         UC_MODE_THUMB, Uc, UcError)
     from unicorn.arm_const import (UC_ARM_REG_LR, UC_ARM_REG_PC, UC_ARM_REG_SP,
                                    UC_CPU_ARM_CORTEX_M4)
 except ImportError:
@@ -58,7 +61,6 @@ args = cli.parse_args()
 FLASH, RAM, SCS = (0x0800_0000, 1 << 20), (0x2000_0000, 128 << 10), (0xE000_E000, 0x1000)
 MAX_INSTRUCTIONS = 2_000_000_000
 TICK_HZ = 120
-STATUS = {0: "running", 1: "done", 2: "safe state (model refused)", 3: "panicked"}
 COUNTERS = ["ticks", "commands", "received", "overruns", "stale", "updates", "outliers",
             "non_finite", "rejected", "missing", "held", "late", "command_errors",
             "stop_errors"]
@@ -468,43 +470,66 @@ def counting_hook(step, tick, ticks):
 
 sp, reset = struct.unpack("<II", uc.mem_read(FLASH[0], 8))
 uc.reg_write(UC_ARM_REG_SP, sp)
-if args.no_count:
-    uc.emu_start(reset | 1, 0xFFFF_FFFF, count=MAX_INSTRUCTIONS)
-else:
-    code, names = dwarf_ranges()
-    step, tick = (Region(*found) for found in regions(code, names, STEP, TICK))
-    hook, finish = counting_hook(step, tick, args.ticks)
-    counting = uc.hook_add(UC_HOOK_BLOCK, hook)
-    uc.emu_start(reset | 1, 0xFFFF_FFFF)
-    total, blocks = finish()
-    if not stops and args.ticks and len(tick.entries) >= args.ticks:  # stopped after K ticks
-        uc.hook_del(counting)
-        uc.emu_start(uc.reg_read(UC_ARM_REG_PC) | 1, 0xFFFF_FFFF, count=MAX_INSTRUCTIONS)
+# An access outside the memory map (a stack that ran out, say) stops the run with UcError: the
+# run is then reported as crashed, with the pc and sp of that moment, not as a traceback.
+crash = None
+try:
+    if args.no_count:
+        uc.emu_start(reset | 1, 0xFFFF_FFFF, count=MAX_INSTRUCTIONS)
+    else:
+        code, names = dwarf_ranges()
+        step, tick = (Region(*found) for found in regions(code, names, STEP, TICK))
+        hook, finish = counting_hook(step, tick, args.ticks)
+        counting = uc.hook_add(UC_HOOK_BLOCK, hook)
+        try:
+            uc.emu_start(reset | 1, 0xFFFF_FFFF)
+        finally:
+            total, blocks = finish()
+        if not stops and args.ticks and len(tick.entries) >= args.ticks:  # stopped after K ticks
+            uc.hook_del(counting)
+            uc.emu_start(uc.reg_read(UC_ARM_REG_PC) | 1, 0xFFFF_FFFF, count=MAX_INSTRUCTIONS)
+except UcError as e:
+    crash = str(e)
 
 
 def word(name, index=0):
     return struct.unpack("<I", uc.mem_read(symbols[name][0] + 4 * index, 4))[0]
 
 
+def painted_stack():
+    """The bytes of the stack region (from `_stack_end` up to `_stack_start`, the top of RAM)
+    between the top and its lowest word no longer holding the paint, and the region's size: as
+    the image's own `stack_used`, but read after a crash too."""
+    bottom, top = symbols["_stack_end"][0], symbols["_stack_start"][0]
+    region = bytes(uc.mem_read(bottom, top - bottom))
+    for at in range(0, len(region) - 3, 4):
+        if region[at:at + 4] != b"\xcc\xcc\xcc\xcc":
+            return top - bottom - at, top - bottom
+    return 0, top - bottom
+
+
 status = word("TANDEM_STATUS")
-print(f"stopped at pc 0x{uc.reg_read(UC_ARM_REG_PC):08x} ({'bkpt' if stops else 'no bkpt'})")
+pc, sp = uc.reg_read(UC_ARM_REG_PC), uc.reg_read(UC_ARM_REG_SP)
+print(f"stopped at pc 0x{pc:08x} ({'bkpt' if stops else 'crashed' if crash else 'no bkpt'})")
 print(f"status {status} ({STATUS.get(status, '?')}), fault code 0x{word('TANDEM_FAULT'):04x}")
 print("counters " + ", ".join(f"{n} {word('TANDEM_COUNTERS', i)}" for i, n in enumerate(COUNTERS)))
-print(f"stack_used {word('TANDEM_STACK_USED')}")
+stack_used, stack_room = painted_stack()
+print(f"stack_used {word('TANDEM_STACK_USED') or stack_used}")
 written = word("TANDEM_OUTPUT_LEN")
 output = bytes(uc.mem_read(symbols["TANDEM_OUTPUT"][0], 4 * written))
-expected = args.expected.read_bytes()
+expected = args.expected.read_bytes() if args.expected.is_file() else None
 same = output == expected
-print(f"TANDEM_OUTPUT {written} values, {'identical to' if same else 'DIFFERENT from'} "
-      f"{args.expected.name} ({len(expected) // 4} values)")
-if not same:
+if expected is not None:
+    print(f"TANDEM_OUTPUT {written} values, {'identical to' if same else 'DIFFERENT from'} "
+          f"{args.expected.name} ({len(expected) // 4} values)")
+if expected is not None and not same:
     for i in range(0, min(len(output), len(expected)), 4):
         if output[i:i + 4] != expected[i:i + 4]:
             got, = struct.unpack_from("<f", output, i)
             want, = struct.unpack_from("<f", expected, i)
             print(f"  first difference at value {i // 4}: {got!r} vs {want!r}")
             break
-ok = status == 1 and same
+largest_step = None
 
 def function_at(addr, scopes):
     """The innermost tandem_core function (inlined or not) whose code holds `addr`, else the
@@ -518,7 +543,7 @@ def function_at(addr, scopes):
     return "?"
 
 
-if not args.no_count:
+if not args.no_count and crash is None:
     def spread(entries):
         mean = sum(entries) / len(entries)
         return f"mean {mean:,.0f}, min {min(entries):,}, max {max(entries):,}"
@@ -599,8 +624,16 @@ if not args.no_count:
               + (f"{worst:,}" if split else
                  f"not isolated, the whole run per tick {worst:,} (an upper bound)")
               + f" = {worst / args.budget:.2f} x budget: {'yes' if within else 'NO'}")
-        if args.deny_over_budget and not within:
-            ok = False
+        largest_step = worst
     else:
         print("  Filter::step not found (no DWARF, no symbol): no count per step")
-sys.exit(0 if ok else 1)
+
+found = problems(Run(status=status, fault=word("TANDEM_FAULT"), stack_used=stack_used,
+                     stack_room=stack_room, output=output, expected=expected,
+                     expected_name=str(args.expected), crash=crash, pc=pc, sp=sp,
+                     stack_bottom=symbols["_stack_end"][0], largest_step=largest_step,
+                     budget=args.budget if args.deny_over_budget else None,
+                     fault_names=fault_names(ERROR_RS.read_text()) if ERROR_RS.is_file() else {}))
+for problem in found:
+    print(f"error: {problem}")
+sys.exit(1 if found else 0)

@@ -59,29 +59,47 @@ case " ${args[*]-} " in
         exit 2
         ;;
 esac
+for file in model.tdm recording.f32; do
+    if [ ! -f "$assets/$file" ]; then
+        echo "error: $assets/$file is not a file: the image carries a model.tdm and a recording.f32 (make_assets writes both, and the expected.f32 the run is compared with)" >&2
+        exit 2
+    fi
+done
 export TANDEM_BOARD_ASSETS="$assets"
 if [ "$build" = 1 ]; then
     cargo build --release --manifest-path "$here/Cargo.toml" --target thumbv7em-none-eabihf >&2
 fi
 target_dir="${CARGO_TARGET_DIR:-$here/target}"
 elf="$target_dir/thumbv7em-none-eabihf/release/tandem-board"
+# The emulated run: where it fails, its reasons are printed (emulate.py's `error:` lines) and the
+# sizes are still reported, then the script exits 1.
+run_failed=0
 case " ${args[*]-} " in
     *" --stack "*) ;;
     *)
-        if run="$(python3 "$here/emulate.py" ${count:+"$count"} "$elf" "$assets/expected.f32" 2>/dev/null)"; then
-            args+=(--stack "$(sed -n 's/^stack_used //p' <<<"$run")")
+        if ! python3 -c "import unicorn" 2>/dev/null; then
+            echo "emulated run: not run (the unicorn Python package is missing: python3 -m pip install unicorn); sizes only"
+        else
+            errors="$(mktemp)"
+            rc=0
+            run="$(python3 "$here/emulate.py" ${count:+"$count"} "$elf" "$assets/expected.f32" 2>"$errors")" || rc=$?
+            echo "emulated run (emulate.py):"
+            [ -n "$run" ] && sed 's/^/  /' <<<"$run"
+            if [ "$rc" != 0 ]; then
+                run_failed=1
+                [ -s "$errors" ] && sed 's/^/  /' "$errors"
+                grep -q '^error: ' <<<"$run" || echo "  error: emulate.py exited with status $rc"
+            fi
+            rm -f "$errors"
+            stack_used="$(sed -n 's/^stack_used //p' <<<"$run")"
+            [ -n "$stack_used" ] && args+=(--stack "$stack_used")
             step_max="$(sed -nE 's/.*per filter step:.* max ([0-9,]+) over.*/\1/p' <<<"$run" | tr -d ,)"
             [ -n "$step_max" ] && args+=(--step-max "$step_max")
-            echo "emulated run (emulate.py):"
-            sed 's/^/  /' <<<"$run"
-        elif [ -n "$run" ]; then
-            printf '%s\n' "$run" >&2
-            echo "error: the emulated run failed" >&2
-            exit 1
         fi
         ;;
 esac
-PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" exec python3 - "$elf" "$assets" "$(cd "$here/.." && pwd)/host/src/board.rs" ${args[@]+"${args[@]}"} <<'PY'
+report=0
+PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" python3 - "$elf" "$assets" "$(cd "$here/.." && pwd)/host/src/board.rs" ${args[@]+"${args[@]}"} <<'PY' || report=$?
 import re, sys
 from pathlib import Path
 
@@ -206,3 +224,10 @@ if panics:
 else:
     print("panic paths linked: none")
 PY
+if [ "$report" != 0 ]; then
+    exit "$report"
+fi
+if [ "$run_failed" = 1 ]; then
+    echo "error: the emulated run did not pass (its error lines above)" >&2
+    exit 1
+fi
