@@ -15,15 +15,11 @@ use tandem_firmware_sim::{
     Actuator, ActuatorError, Config, Devices, Firmware,
 };
 
-/// The `ur5` reference size (DESIGN.md §8).
-const N: usize = 158;
-const E: usize = 45;
-const M: usize = 3;
-const JOINTS: usize = 6;
+mod size;
+use size::{E, JOINTS, M, N, RATE_HZ};
+
 /// Capacity of the sample queue.
 const Q: usize = 4;
-/// Rate of the recording and of the loop.
-const RATE_HZ: u32 = 120;
 
 // From `assets/`, or the folder `TANDEM_BOARD_ASSETS` names at build time (build.rs).
 static MODEL: &[u8] = include_bytes!(concat!(env!("TANDEM_BOARD_ASSETS_DIR"), "/model.tdm"));

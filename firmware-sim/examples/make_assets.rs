@@ -15,10 +15,15 @@
 //! ```
 //!
 //! `--fusion full` gives the synthetic model the full-covariance fusion (default `diagonal`).
-//! `--model` takes a model file instead of the synthetic one (e.g. `tandem train`'s, which must
-//! be of the board's size), `--recording` a recording instead of the synthetic one (any number
-//! of samples, M = 3 little-endian `f32` each); either is copied into DIR and the replay's
-//! output written beside them, for `board/size.sh --assets DIR`.
+//! `--model` takes a model file instead of the synthetic one (e.g. `tandem train`'s),
+//! `--recording` a recording instead of the synthetic one (any number of samples, M
+//! little-endian `f32` each); either is copied into DIR and the replay's output written beside
+//! them, for `board/size.sh --assets DIR`.
+//!
+//! The replay runs at the image's sizes, `board/src/size.rs` (N, E, M, JOINTS, RATE_HZ), which
+//! this example reads as the image does: for a model of another size, set them there (`tandem
+//! inspect MODEL` says what to set) and both follow. The synthetic model and recording are of
+//! the `ur5` size only.
 //!
 //! The demonstrations are a handover-like family: the hand reaches out, the arm comes to meet
 //! it, and two latent values per demonstration move where they meet; the weights are ridge fits
@@ -35,18 +40,22 @@ use tandem_firmware_sim::{
     Config, Devices, Firmware,
 };
 
-const N: usize = 158;
-const E: usize = 45;
-const M: usize = 3;
-const JOINTS: usize = 6;
+// The image's sizes: the replay's storage, joints and rate.
+#[path = "../../board/src/size.rs"]
+mod board_size;
+use board_size::{E, JOINTS, M, N, RATE_HZ};
+
+/// The synthetic model's sizes (N, E, M, joints: the `ur5` size of DESIGN.md §8).
+const SYNTHETIC_N: usize = 158;
+const SYNTHETIC_E: usize = 45;
+const SYNTHETIC_M: usize = 3;
+const SYNTHETIC_JOINTS: usize = 6;
 const RECORDING_LEN: usize = 300;
 /// Sensor noise of the recording (metres), and the part of R it accounts for.
 const SENSOR_NOISE: f64 = 0.005;
 /// Ridge of the basis fits.
 const RIDGE: f64 = 1e-4;
 const SEED: u64 = 0x7461_6e64_656d; // "tandem"
-/// The recording's rate and the board loop's (`Config::DEFAULT`).
-const RATE_HZ: u32 = 120;
 
 /// (role, dofs, basis count, width), DESIGN.md §8 `ur5`.
 const SPACES: [(Role, u16, u16, f64); 3] = [
@@ -55,10 +64,10 @@ const SPACES: [(Role, u16, u16, f64); 3] = [
     (Role::Joint, 6, 9, 0.04),
 ];
 
-const Q0: [f64; JOINTS] = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0];
-const QA: [f64; JOINTS] = [0.4, -0.3, 0.5, -0.2, 0.1, 0.3];
-const QB: [f64; JOINTS] = [0.10, 0.05, -0.08, 0.03, 0.02, -0.04];
-const QC: [f64; JOINTS] = [-0.05, 0.08, 0.04, -0.06, 0.03, 0.02];
+const Q0: [f64; SYNTHETIC_JOINTS] = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0];
+const QA: [f64; SYNTHETIC_JOINTS] = [0.4, -0.3, 0.5, -0.2, 0.1, 0.3];
+const QB: [f64; SYNTHETIC_JOINTS] = [0.10, 0.05, -0.08, 0.03, 0.02, -0.04];
+const QC: [f64; SYNTHETIC_JOINTS] = [-0.05, 0.08, 0.04, -0.06, 0.03, 0.02];
 
 /// One demonstration's hidden variation.
 #[derive(Clone, Copy)]
@@ -98,7 +107,7 @@ impl Latent {
                 -0.10 + 0.05 * z1 * s + 0.5 * wig,
                 0.30 + 0.05 * bump + 0.02 * z0 * s,
             ],
-            _ => (0..JOINTS)
+            _ => (0..SYNTHETIC_JOINTS)
                 .map(|j| Q0[j] + (QA[j] + QB[j] * z0 + QC[j] * z1) * s + 2.0 * wig * bump)
                 .collect(),
         }
@@ -187,10 +196,10 @@ fn member(latent: &Latent, len: usize) -> (Vec<f64>, Vec<f64>) {
         let xt: Vec<f64> = weights[1].iter().map(|w| value(&basis(1), w, d)).collect();
         let xj: Vec<f64> = weights[2].iter().map(|w| value(&basis(2), w, d)).collect();
         let norm: f64 = xt.iter().map(|v| v * v).sum();
-        let mut l = vec![0.0; JOINTS * 3];
+        let mut l = vec![0.0; SYNTHETIC_JOINTS * 3];
         for c in 0..3 {
-            for i in 0..JOINTS {
-                l[c * JOINTS + i] = xj[i] * xt[c] / norm;
+            for i in 0..SYNTHETIC_JOINTS {
+                l[c * SYNTHETIC_JOINTS + i] = xj[i] * xt[c] / norm;
             }
         }
         l
@@ -208,7 +217,7 @@ fn member(latent: &Latent, len: usize) -> (Vec<f64>, Vec<f64>) {
     (x, residual)
 }
 
-fn params(variance: &[f64], fusion: Fusion) -> Result<Params<f32>, Box<dyn Error>> {
+fn params(variance: &[f64], fusion: Fusion, rate_hz: u32) -> Result<Params<f32>, Box<dyn Error>> {
     let mut spaces = heapless::Vec::new();
     for (role, dofs, count, width) in SPACES {
         spaces
@@ -225,7 +234,7 @@ fn params(variance: &[f64], fusion: Fusion) -> Result<Params<f32>, Box<dyn Error
             spaces,
             lmo_order: 2,
         },
-        members: E as u16,
+        members: SYNTHETIC_E as u16,
         measurement_variance,
         // δ̇ noise for demos of 200–400 samples: a random walk of ~10 % of δ̇ over a demo.
         noise: Noise {
@@ -239,7 +248,7 @@ fn params(variance: &[f64], fusion: Fusion) -> Result<Params<f32>, Box<dyn Error
         fusion,
         seed: SEED,
         // The recording's rate: the firmware checks it against its loop's at boot.
-        rate_millihertz: Some(RATE_HZ * 1000),
+        rate_millihertz: Some(rate_hz * 1000),
     })
 }
 
@@ -290,26 +299,26 @@ impl Options {
     }
 }
 
-/// The synthetic model's file and its measurement variance R.
-fn synthetic_model(fusion: Fusion) -> Result<(Vec<u8>, Vec<f32>), Box<dyn Error>> {
+/// The synthetic model's file, of demos at `rate_hz`, and its measurement variance R.
+fn synthetic_model(fusion: Fusion, rate_hz: u32) -> Result<(Vec<u8>, Vec<f32>), Box<dyn Error>> {
     let mut rng = Pcg32::new(SEED, 1);
-    let mut ensemble = Vec::with_capacity(E * N);
-    let mut variance = vec![0.0; M];
-    for _ in 0..E {
+    let mut ensemble = Vec::with_capacity(SYNTHETIC_E * SYNTHETIC_N);
+    let mut variance = vec![0.0; SYNTHETIC_M];
+    for _ in 0..SYNTHETIC_E {
         let latent = Latent::draw(&mut rng);
         let len = 200 + (f64::uniform(&mut rng) * 200.0) as usize;
         let (x, residual) = member(&latent, len.min(399));
-        assert_eq!(x.len(), N, "state length");
+        assert_eq!(x.len(), SYNTHETIC_N, "state length");
         ensemble.extend(x.iter().map(|&v| v as f32));
         for (r, e) in variance.iter_mut().zip(residual) {
-            *r += e / E as f64;
+            *r += e / SYNTHETIC_E as f64;
         }
     }
     // eq. 30: the fit residual, plus the sensor noise the recording carries.
     variance
         .iter_mut()
         .for_each(|r| *r += SENSOR_NOISE * SENSOR_NOISE);
-    let params = params(&variance, fusion)?;
+    let params = params(&variance, fusion, rate_hz)?;
     let mut bytes = vec![0u8; model::encoded_len(&params)?];
     let len = model::encode(&params, &ensemble, &mut bytes)?;
     bytes.truncate(len);
@@ -320,7 +329,7 @@ fn synthetic_model(fusion: Fusion) -> Result<(Vec<u8>, Vec<f32>), Box<dyn Error>
 fn synthetic_recording() -> (Vec<f32>, Latent) {
     let mut rng = Pcg32::new(SEED, 2);
     let latent = Latent::draw(&mut rng);
-    let mut rows = Vec::with_capacity(RECORDING_LEN * M);
+    let mut rows = Vec::with_capacity(RECORDING_LEN * SYNTHETIC_M);
     for k in 0..RECORDING_LEN {
         let d = k as f64 / (RECORDING_LEN - 1) as f64;
         for v in latent.values(0, d) {
@@ -330,24 +339,143 @@ fn synthetic_recording() -> (Vec<f32>, Latent) {
     (rows, latent)
 }
 
-fn main() -> Result<(), Box<dyn Error>> {
+/// Why the image cannot take the model of `path`, every size at once (the boot names only the
+/// first): `None` when its scalar and N, E, M are the image's.
+fn size_mismatch(path: &std::path::Path, bytes: &[u8]) -> Option<String> {
+    let header = match model::read_header(bytes) {
+        Ok(header) => header,
+        Err(e) => return Some(format!("{}: {e}", path.display())),
+    };
+    let mut wrong = Vec::new();
+    if header.scalar != 4 {
+        wrong.push(format!(
+            "it is f{}, and the board runs f32 models: train it with scalar = \"f32\"",
+            u32::from(header.scalar) * 8
+        ));
+    }
+    let sizes: Vec<String> = [("N", header.n, N), ("E", header.e, E), ("M", header.m, M)]
+        .iter()
+        .filter(|&&(_, found, built)| found as usize != built)
+        .map(|(name, found, _)| format!("{name} = {found}"))
+        .collect();
+    if !sizes.is_empty() {
+        wrong.push(format!(
+            "set {} in board/src/size.rs (which sizes both the image and this replay; `tandem \
+             inspect {}` says whether the board has room)",
+            sizes.join(", "),
+            path.display()
+        ));
+    }
+    (!wrong.is_empty()).then(|| {
+        format!(
+            "{}: the board image is built for Storage<f32, {N}, {E}, {M}>, the model is \
+             N = {}, E = {}, M = {}: {}",
+            path.display(),
+            header.n,
+            header.e,
+            header.m,
+            wrong.join("; ")
+        )
+    })
+}
+
+/// What the replay of a recording through the board's loop gave.
+struct Replay {
+    /// The fused joint commands, `JOINTS` a tick.
+    commands: Vec<f32>,
+    counters: tandem_firmware_sim::Counters,
+    /// The ensemble's mean phase at the end.
+    phase: Option<f32>,
+}
+
+/// Boots `model` in the image's storage with the loop at `rate_hz` and replays `rows` (M
+/// values a sample) through it.
+fn replay(model: &[u8], rows: &[f32], rate_hz: u32) -> Result<Replay, String> {
+    let ticks = rows.len() / M;
+    let mut storage = Box::new(Storage::<f32, N, E, M>::new());
+    let mut commands = vec![0.0f32; ticks * JOINTS];
+    let mut devices = Devices {
+        clock: ManualClock::new(),
+        sensor: ReplaySensor::<M>::new(Rows::Values(rows), rate_hz),
+        actuator: RecordingActuator::<JOINTS>::new(&mut commands),
+        log: (),
+    };
+    // The image's loop runs at its RATE_HZ: so does the replay (the firmware refuses a model
+    // trained at another rate).
+    let config = Config {
+        rate_hz,
+        ..Config::DEFAULT
+    };
+    let mut firmware: Firmware<N, E, M> = Firmware::boot(model, &mut storage, config, &mut devices);
+    if let Some(fault) = firmware.fault() {
+        return Err(format!(
+            "the model does not boot in the board's Storage<f32, {N}, {E}, {M}> with {JOINTS} \
+             joints at {rate_hz} Hz: {fault} (board/src/size.rs sets the image's JOINTS and \
+             RATE_HZ; `tandem inspect MODEL` says what the model needs)"
+        ));
+    }
+    firmware.run(&mut devices, ticks as u32);
+    let counters = *firmware.counters();
+    let phase = firmware
+        .filter()
+        .map(|f| f.members().map(|x| x[PHASE]).sum::<f32>() / E as f32);
+    let commands = devices.actuator.recorded().to_vec();
+    Ok(Replay {
+        commands,
+        counters,
+        phase,
+    })
+}
+
+fn main() {
+    // A plain `error: …` line and status 1 (returning the error would print its Debug form).
+    if let Err(e) = run() {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<(), Box<dyn Error>> {
     let options = Options::parse()?;
     let dir = options.dir;
-    fs::create_dir_all(&dir)?;
+    let synthetic = (SYNTHETIC_N, SYNTHETIC_E, SYNTHETIC_M, SYNTHETIC_JOINTS);
+    let image = (N, E, M, JOINTS);
+    if options.model.is_none() && image != synthetic {
+        return Err(format!(
+            "the synthetic model is of the ur5 size (N = {SYNTHETIC_N}, E = {SYNTHETIC_E}, \
+             M = {SYNTHETIC_M}, {SYNTHETIC_JOINTS} joints) and board/src/size.rs builds the \
+             image for N = {N}, E = {E}, M = {M}, {JOINTS} joints: give --model"
+        )
+        .into());
+    }
+    if options.recording.is_none() && M != SYNTHETIC_M {
+        return Err(format!(
+            "the synthetic recording has {SYNTHETIC_M} values a sample and the image's M is \
+             {M} (board/src/size.rs): give --recording"
+        )
+        .into());
+    }
 
     let (bytes, variance) = match &options.model {
-        Some(path) => (fs::read(path)?, None),
+        Some(path) => {
+            let bytes = fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            if let Some(why) = size_mismatch(path, &bytes) {
+                return Err(why.into());
+            }
+            (bytes, None)
+        }
         None => {
-            let (bytes, variance) = synthetic_model(options.fusion)?;
+            let (bytes, variance) = synthetic_model(options.fusion, RATE_HZ)?;
             (bytes, Some(variance))
         }
     };
     let (rows, latent) = match &options.recording {
         Some(path) => {
-            let raw = fs::read(path)?;
+            let raw = fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
             if raw.is_empty() || raw.len() % (4 * M) != 0 {
                 return Err(format!(
-                    "{}: {} bytes, not a whole number of samples of {M} f32",
+                    "{}: {} bytes, not a whole number of samples of {M} f32 (M in \
+                     board/src/size.rs)",
                     path.display(),
                     raw.len()
                 )
@@ -365,31 +493,12 @@ fn main() -> Result<(), Box<dyn Error>> {
         }
     };
     let ticks = rows.len() / M;
-
-    let mut storage = Box::new(Storage::<f32, N, E, M>::new());
-    let mut commands = vec![0.0f32; ticks * JOINTS];
-    let mut devices = Devices {
-        clock: ManualClock::new(),
-        sensor: ReplaySensor::<M>::new(Rows::Values(&rows), RATE_HZ),
-        actuator: RecordingActuator::<JOINTS>::new(&mut commands),
-        log: (),
-    };
-    let mut firmware: Firmware<N, E, M> =
-        Firmware::boot(&bytes, &mut storage, Config::default(), &mut devices);
-    if let Some(fault) = firmware.fault() {
-        return Err(format!(
-            "the model does not boot in the board's Storage<f32, {N}, {E}, {M}> with {JOINTS} \
-             joints: {fault}"
-        )
-        .into());
-    }
-    firmware.run(&mut devices, ticks as u32);
-    let recorded = devices.actuator.recorded().to_vec();
-    let counters = *firmware.counters();
-    let phase = firmware
-        .filter()
-        .map(|f| f.members().map(|x| x[PHASE]).sum::<f32>() / E as f32);
-
+    let Replay {
+        commands: recorded,
+        counters,
+        phase,
+    } = replay(&bytes, &rows, RATE_HZ)?;
+    fs::create_dir_all(&dir)?;
     fs::write(dir.join("model.tdm"), &bytes)?;
     fs::write(dir.join("recording.f32"), le_bytes(&rows))?;
     fs::write(dir.join("expected.f32"), le_bytes(&recorded))?;
@@ -429,4 +538,58 @@ fn main() -> Result<(), Box<dyn Error>> {
     }
     println!();
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The replay's loop runs at the rate it is given: a model trained at 100 Hz boots in a
+    /// 100 Hz replay (make_assets had booted the loop at `Config::default()`'s 120 Hz whatever
+    /// the image's RATE_HZ, and refused such a model).
+    #[test]
+    fn the_replay_runs_the_loop_at_the_images_rate() {
+        let (model, _) = synthetic_model(Fusion::Diagonal, 100).unwrap();
+        let (rows, _) = synthetic_recording();
+        let replay = replay(&model, &rows[..30 * M], 100).unwrap();
+        assert_eq!(replay.counters.commands, 30);
+        assert_eq!(replay.commands.len(), 30 * JOINTS);
+        let refused = super::replay(&model, &rows[..30 * M], 120).err().unwrap();
+        assert!(refused.contains("at 120 Hz"), "{refused}");
+    }
+
+    /// A model of another size is refused with every size that differs and the file to set
+    /// them in (the boot had named only N).
+    #[test]
+    fn a_model_of_another_size_names_every_size_to_change() {
+        let (mut model, _) = synthetic_model(Fusion::Diagonal, RATE_HZ).unwrap();
+        let path = std::path::Path::new("iiwa.tdm");
+        assert_eq!(size_mismatch(path, &model), None);
+        // The header as a bigger f64 model has it: N and E at bytes 16..24, the scalar at 6;
+        // the checksum (the last four bytes) made right again.
+        let reseal = |model: &mut Vec<u8>| {
+            let end = model.len() - 4;
+            let crc = tandem_core::crc32(&model[..end]);
+            model[end..].copy_from_slice(&crc.to_le_bytes());
+        };
+        model[16..20].copy_from_slice(&242u32.to_le_bytes());
+        model[20..24].copy_from_slice(&120u32.to_le_bytes());
+        reseal(&mut model);
+        let why = size_mismatch(path, &model).unwrap();
+        assert!(
+            why.contains("set N = 242, E = 120 in board/src/size.rs"),
+            "{why}"
+        );
+        assert!(
+            why.contains("the model is N = 242, E = 120, M = 3"),
+            "{why}"
+        );
+        model[6] = 8;
+        reseal(&mut model);
+        let why = size_mismatch(path, &model).unwrap();
+        assert!(
+            why.contains("it is f64, and the board runs f32 models"),
+            "{why}"
+        );
+    }
 }

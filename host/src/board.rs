@@ -1,6 +1,7 @@
 //! The shipped board image (`board/`): the sizes it is built with, and whether it takes a model
-//! as is or what to change (for `tandem inspect`). The constants repeat `board/src/main.rs`
-//! and `board/memory.x`; `tests/inspect.rs` checks that they agree.
+//! as is or what to change (for `tandem inspect`). The constants repeat `board/src/size.rs`
+//! (which the image and `make_assets` read) and `board/memory.x`; `tests/inspect.rs` checks
+//! that they agree.
 
 /// State length N of the image's `Storage<f32, N, E, M>` (the `ur5` size).
 pub const N: usize = 158;
@@ -80,7 +81,7 @@ pub struct Needs {
 pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
     let shipped = format!(
         "Storage<f32, {N}, {E}, {M}> ({} bytes of RAM), {JOINTS} joints, {RATE_HZ} Hz \
-         (board/src/main.rs)",
+         (board/src/size.rs)",
         storage_bytes(4, N, E, M)
     );
     let mut changes = Vec::new();
@@ -104,22 +105,38 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         };
         let total = storage + OTHER_RAM_BYTES + deeper;
         let kib = |bytes: usize| bytes as f64 / 1024.0;
+        let joints = needs.joints.unwrap_or(JOINTS).max(1);
         let room = if total <= RAM_BYTES {
-            format!("of the board's {} KiB", RAM_BYTES / 1024)
-        } else {
+            // The replay image also keeps every fused command (TANDEM_OUTPUT) in RAM.
             format!(
-                "more than the board's {} KiB: train fewer members (`ensemble`) or basis functions",
+                "of the board's {} KiB (the replay image's record of the commands, {} B a \
+                 sample, then has room for about {} samples of its recording)",
+                RAM_BYTES / 1024,
+                4 * joints,
+                (RAM_BYTES - total) / (4 * joints)
+            )
+        } else {
+            // The largest E whose storage fits with the rest of the image.
+            let fixed = OTHER_RAM_BYTES + deeper + 4 * needs.m * needs.n;
+            let largest = RAM_BYTES.saturating_sub(fixed) / (4 * (needs.n + needs.m));
+            format!(
+                "more than the board's {} KiB: train fewer members (`ensemble`: at most {largest} \
+                 fit at this N) or basis functions",
                 RAM_BYTES / 1024
             )
         };
         let recording = if needs.m == M {
             String::new()
         } else {
-            format!(" and a recording of {} values per sample", needs.m)
+            format!(
+                " and a recording of {} value{} per sample",
+                needs.m,
+                if needs.m == 1 { "" } else { "s" }
+            )
         };
         changes.push(format!(
             "{} (the image: N = {N}, E = {E}, M = {M}): rebuild board/ with {} in \
-             board/src/main.rs{recording}; Storage<f32, {}, {}, {}> then takes {storage} bytes \
+             board/src/size.rs{recording}; Storage<f32, {}, {}, {}> then takes {storage} bytes \
              ({:.1} KiB) of RAM, about {:.0} KiB with the rest of the image, {room}",
             sizes.join(", "),
             sizes.join(", "),
@@ -136,8 +153,9 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
              without one (the image commands {JOINTS} joints)"
         )),
         Some(j) if j != JOINTS => changes.push(format!(
-            "{j} joints: rebuild board/ with JOINTS = {j} in board/src/main.rs (the image \
-             commands {JOINTS})"
+            "{j} joint{}: rebuild board/ with JOINTS = {j} in board/src/size.rs (the image \
+             commands {JOINTS})",
+            if j == 1 { "" } else { "s" }
         )),
         Some(_) => {}
     }
@@ -148,20 +166,20 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
     };
     match needs.rate_hz {
         Some(rate) if !fits(rate, RATE_HZ) => {
-            // RATE_HZ is a u32 in board/src/main.rs: the nearest whole Hz, if the firmware
+            // RATE_HZ is a u32 in board/src/size.rs: the nearest whole Hz, if the firmware
             // takes the model at it (29.97 Hz at 30); not for a rate such as 1e300.
             let whole = rate.round();
             let shown = crate::error::compact(rate);
             if (1.0..=1e6).contains(&whole) && fits(rate, whole) {
                 changes.push(format!(
                     "trained at {shown} Hz: the image's loop steps the filter at {RATE_HZ} Hz; \
-                     rebuild board/ with RATE_HZ = {whole} in board/src/main.rs, or train on \
+                     rebuild board/ with RATE_HZ = {whole} in board/src/size.rs, or train on \
                      {RATE_HZ} Hz demos"
                 ));
             } else {
                 changes.push(format!(
                     "trained at {shown} Hz: the image's loop steps the filter at {RATE_HZ} Hz, \
-                     and its RATE_HZ (board/src/main.rs) is a whole number of Hz; train on demos \
+                     and its RATE_HZ (board/src/size.rs) is a whole number of Hz; train on demos \
                      at such a rate"
                 ));
             }

@@ -87,7 +87,7 @@ fn inspect_prints_a_huge_gate_or_rate_in_exponent_form_not_in_300_digits() {
     assert!(
         text.contains(
             "- trained at 1e300 Hz: the image's loop steps the filter at 120 Hz, and its \
-             RATE_HZ (board/src/main.rs) is a whole number of Hz"
+             RATE_HZ (board/src/size.rs) is a whole number of Hz"
         ),
         "{text}"
     );
@@ -109,7 +109,7 @@ fn inspect_prints_a_huge_gate_or_rate_in_exponent_form_not_in_300_digits() {
     assert!(!text.contains("RATE_HZ = 29.97"), "{text}");
     // The nearest whole Hz is within the firmware's 1 %: offered.
     assert!(
-        text.contains("rebuild board/ with RATE_HZ = 30 in board/src/main.rs"),
+        text.contains("rebuild board/ with RATE_HZ = 30 in board/src/size.rs"),
         "{text}"
     );
 }
@@ -162,6 +162,8 @@ fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
         "Storage<f32, 158, 10, 3>",
         // 14 KiB with the diagonal fusion's stack; the full fusion's is 5 KiB deeper.
         "of RAM, about 20 KiB with the rest of the image, of the board's 128 KiB",
+        // (128 KiB − 20,048 B) / (6 joints · 4 B): what is left for the replay's record.
+        "then has room for about 4626 samples of its recording",
         "fusion = \"full\": a step takes about 431,329 instructions there",
         "fusion = \"diagonal\" fits the budget",
         "60 Hz",
@@ -185,6 +187,20 @@ fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
     }
 }
 
+/// A model too big for the board's RAM: the largest ensemble that fits is named (it had said
+/// only "train fewer members").
+#[test]
+fn inspect_names_the_largest_ensemble_the_board_has_room_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = inspect_ur5(dir.path(), &[("ensemble = 45", "ensemble = 200")]);
+    let verdict = text.split_once("board image").unwrap().1;
+    // E = 190: 4·(190·158 + 190·3 + 3·158) + 6,476 = 130,732 B of 131,072; E = 191 is over.
+    assert!(
+        verdict.contains("more than the board's 128 KiB: train fewer members (`ensemble`: at most 190 fit at this N)"),
+        "{text}"
+    );
+}
+
 #[test]
 fn inspect_says_a_model_without_a_joint_space_cannot_drive_the_board() {
     let dir = tempfile::tempdir().unwrap();
@@ -206,7 +222,7 @@ fn inspect_says_a_model_without_a_joint_space_cannot_drive_the_board() {
 #[test]
 fn the_board_sizes_inspect_checks_against_are_the_board_images() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let main = std::fs::read_to_string(root.join("board/src/main.rs")).unwrap();
+    let main = std::fs::read_to_string(root.join("board/src/size.rs")).unwrap();
     for (name, value) in [
         ("N", board::N),
         ("E", board::E),
@@ -216,14 +232,20 @@ fn the_board_sizes_inspect_checks_against_are_the_board_images() {
     ] {
         let decl = main
             .lines()
-            .find(|l| l.starts_with(&format!("const {name}: ")))
-            .unwrap_or_else(|| panic!("no `const {name}` in board/src/main.rs"));
+            .find(|l| l.starts_with(&format!("pub const {name}: ")))
+            .unwrap_or_else(|| panic!("no `const {name}` in board/src/size.rs"));
         assert!(
             decl.ends_with(&format!(" = {value};")),
             "{decl}, inspect has {value}"
         );
     }
-    assert!(main.contains("Storage<f32, N, E, M>"));
+    let image = std::fs::read_to_string(root.join("board/src/main.rs")).unwrap();
+    assert!(image.contains("Storage<f32, N, E, M>"));
+    assert!(image.contains("use size::{E, JOINTS, M, N, RATE_HZ};"));
+    // make_assets replays through the image's sizes, not copies of them.
+    let assets =
+        std::fs::read_to_string(root.join("firmware-sim/examples/make_assets.rs")).unwrap();
+    assert!(assets.contains("#[path = \"../../board/src/size.rs\"]"));
     let memory = std::fs::read_to_string(root.join("board/memory.x")).unwrap();
     assert!(
         memory.contains(&format!("LENGTH = {}K", board::RAM_BYTES / 1024)),
