@@ -170,9 +170,63 @@ fn closed_pipe(err: &anyhow::Error) -> bool {
     }
 }
 
+/// Standard output for a command's text. Its write errors name `<stdout>`. A reader that
+/// stopped reading (`| head`) is not a failure: by default the rest of the text is dropped and
+/// the command goes on to the files it still has to write (`--json`, `--report`: they had been
+/// skipped); where standard output is the command's output itself (`tandem infer` without
+/// `--out`) the closed pipe ends the command, quietly ([`closed_pipe`]).
+struct Stdout<'a> {
+    inner: std::io::StdoutLock<'a>,
+    /// The reader has gone: drop what is written.
+    closed: bool,
+    /// Report the closed pipe as an error (ending the command) instead.
+    stop_when_closed: bool,
+}
+
+impl Stdout<'_> {
+    /// What becomes of a write's error `e`.
+    fn failed(&mut self, e: std::io::Error) -> std::io::Result<()> {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            if self.stop_when_closed {
+                return Err(e);
+            }
+            self.closed = true;
+            return Ok(());
+        }
+        Err(std::io::Error::new(e.kind(), format!("<stdout>: {e}")))
+    }
+}
+
+impl Write for Stdout<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.closed {
+            return Ok(buf.len());
+        }
+        match self.inner.write(buf) {
+            Err(e) => self.failed(e).map(|()| buf.len()),
+            written => written,
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        match self.inner.flush() {
+            Err(e) => self.failed(e),
+            done => done,
+        }
+    }
+}
+
 fn run(args: Args) -> anyhow::Result<()> {
     let stdout = std::io::stdout();
-    let mut out = stdout.lock();
+    let mut out = Stdout {
+        inner: stdout.lock(),
+        closed: false,
+        // `tandem infer` to standard output: no file comes after its rows.
+        stop_when_closed: matches!(args.command, Command::Infer { out: None, .. }),
+    };
     match args.command {
         Command::Train {
             config,
@@ -187,9 +241,11 @@ fn run(args: Args) -> anyhow::Result<()> {
             let summary = cli::train(&config, &demos, &path)?;
             // The config's source second: a file named like a built-in config is read instead.
             let (first, rest) = summary.split_once('\n').unwrap_or((&summary, ""));
-            writeln!(out, "{first}")?;
-            writeln!(out, "config     {}", cli::config_source(&config_path))?;
-            write!(out, "{rest}")?;
+            let said = writeln!(out, "{first}")
+                .and_then(|()| writeln!(out, "config     {}", cli::config_source(&config_path)))
+                .and_then(|()| write!(out, "{rest}"))
+                .and_then(|()| out.flush());
+            said.map_err(|e| anyhow::anyhow!("{e}; the model was written to {}", path.display()))?;
         }
         Command::Infer {
             model,
@@ -300,5 +356,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             write!(out, "{text}")?;
         }
     }
+    // StdoutLock is line-buffered: what is left unflushed fails here, not unseen at exit.
+    out.flush()?;
     Ok(())
 }

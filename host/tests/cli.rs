@@ -745,6 +745,98 @@ fn a_closed_stdout_pipe_ends_the_command_quietly() {
     }
 }
 
+/// Runs `tandem` with `args` in `dir`, its standard output a pipe closed before it writes.
+fn tandem_closed_stdout(dir: &Path, args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    child.wait_with_output().unwrap()
+}
+
+/// A reader that stops reading (`tandem eval … | head -3`) drops only the rest of the text: the
+/// `--json` and `--report` files still to come are written (they had been skipped, with exit
+/// status 0).
+#[test]
+fn a_closed_stdout_pipe_still_gets_the_files_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tandem_closed_stdout(
+        dir.path(),
+        &[
+            "eval",
+            "--config",
+            "handwriting",
+            "--json",
+            "e.json",
+            "--report",
+            "r",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(stderr(&out), "");
+    assert!(dir.path().join("e.json").is_file());
+    assert!(dir.path().join("r/report.md").is_file());
+    let out = tandem_closed_stdout(
+        dir.path(),
+        &[
+            "bench",
+            "--config",
+            "handwriting",
+            "--steps",
+            "20",
+            "--json",
+            "b.json",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let figures: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("b.json")).unwrap()).unwrap();
+    assert_eq!(figures["n"], 31);
+}
+
+/// Standard output that cannot be written (a full disk) is named as such; `train` says that
+/// the model was written all the same (it had said only `No space left on device`).
+#[test]
+fn a_failed_write_to_stdout_names_stdout() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        return; // not Linux
+    };
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
+    std::fs::create_dir_all(dir.path().join("demos")).unwrap();
+    for (i, rows) in reaches(5, 30).iter().enumerate() {
+        write_xy(&dir.path().join(format!("demos/d{i}.csv")), rows);
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args([
+            "train", "--config", "xy.toml", "--demos", "demos", "--out", "m.tdm",
+        ])
+        .current_dir(dir.path())
+        .stdout(full.try_clone().unwrap())
+        .output()
+        .unwrap();
+    assert_fails(
+        &out,
+        1,
+        &[
+            "error: <stdout>: No space left on device",
+            "the model was written to m.tdm",
+        ],
+    );
+    assert!(dir.path().join("m.tdm").is_file());
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["inspect", "m.tdm"])
+        .current_dir(dir.path())
+        .stdout(full)
+        .output()
+        .unwrap();
+    assert_fails(&out, 1, &["error: <stdout>: No space left on device"]);
+}
+
 #[test]
 fn bench_ensemble_trains_the_config_at_that_size() {
     let dir = tempfile::tempdir().expect("temp dir");
