@@ -32,6 +32,14 @@ pub struct Figures {
     /// The same protocol's phase figure: |t/T − δ̂| after feeding sample t − 1, averaged alike.
     #[serde(default)]
     pub forecast_phase_mae: Option<f64>,
+    /// [`Figures::forecast_rmse`] pooled: the mean over every (t, demo) pair at once, so that a
+    /// demo weighs by its length (the mean per demo weighs every demo alike). The protocol's
+    /// text, "averaged over all t, all test demos", can be read either way.
+    #[serde(default)]
+    pub forecast_rmse_pooled: Option<f64>,
+    /// [`Figures::forecast_phase_mae`] pooled alike.
+    #[serde(default)]
+    pub forecast_phase_mae_pooled: Option<f64>,
     /// Median time per step in microseconds.
     pub step_us: Option<f64>,
 }
@@ -124,6 +132,9 @@ struct Averages {
     phase_mae: Vec<f64>,
     forecast_rmse: Vec<f64>,
     forecast_phase_mae: Vec<f64>,
+    /// Every forecast's figures of every demo, for the pooled means.
+    forecast_rmse_all: Vec<f64>,
+    forecast_phase_all: Vec<f64>,
     step_us: Vec<f64>,
     by_fraction: Vec<Vec<f64>>,
 }
@@ -248,6 +259,8 @@ impl Averages {
                 phase_mae: mean(&self.phase_mae),
                 forecast_rmse: mean(&self.forecast_rmse),
                 forecast_phase_mae: mean(&self.forecast_phase_mae),
+                forecast_rmse_pooled: mean(&self.forecast_rmse_all),
+                forecast_phase_mae_pooled: mean(&self.forecast_phase_all),
                 step_us: median(&mut self.step_us),
             },
             fraction,
@@ -262,11 +275,14 @@ enum Command {
     Joint,
 }
 
-/// One demo's figures of the intprim forecast protocol ([`Figures::forecast_rmse`]).
-#[derive(Clone, Copy, Debug)]
+/// One demo's figures of the intprim forecast protocol ([`Figures::forecast_rmse`]): their
+/// means over t, and every t's.
+#[derive(Clone, Debug)]
 struct ForecastFigures {
     rmse: f64,
     phase_mae: f64,
+    every_rmse: Vec<f64>,
+    every_phase: Vec<f64>,
 }
 
 /// Runs the EnKF of `model` over one demo; with `forecast`, also the intprim forecast
@@ -319,7 +335,12 @@ fn run_filter<T: Real>(
     }
     let figures = mean(&forecast_err)
         .zip(mean(&forecast_phase))
-        .map(|(rmse, phase_mae)| ForecastFigures { rmse, phase_mae });
+        .map(|(rmse, phase_mae)| ForecastFigures {
+            rmse,
+            phase_mae,
+            every_rmse: forecast_err,
+            every_phase: forecast_phase,
+        });
     Ok((trace, times, figures))
 }
 
@@ -413,6 +434,8 @@ pub fn evaluate(
             if let Some(fc) = fc {
                 avg.forecast_rmse.push(fc.rmse);
                 avg.forecast_phase_mae.push(fc.phase_mae);
+                avg.forecast_rmse_all.extend(fc.every_rmse);
+                avg.forecast_phase_all.extend(fc.every_phase);
             }
             if name == "enkf" {
                 enkf_traces.push(trace.clone());
@@ -773,6 +796,26 @@ pub fn table(eval: &Evaluation) -> String {
     }
     for (name, why) in &eval.skipped {
         let _ = writeln!(s, "{name:<12} not run: {why}");
+    }
+    // The forecast figures' two readings of "averaged over all t, all test demos".
+    let pooled: Vec<String> = eval
+        .methods
+        .iter()
+        .filter_map(|(name, m)| {
+            Some(format!(
+                "{name} {} / {}",
+                f(Some(m.forecast_rmse_pooled?)),
+                f(Some(m.forecast_phase_mae_pooled?))
+            ))
+        })
+        .collect();
+    if !pooled.is_empty() {
+        let _ = writeln!(
+            s,
+            "(fcst RMSE and fcst phase are the mean over t per demo, then over the demos; pooled \
+             over every t of every demo, a long demo weighing more: {})",
+            pooled.join(", ")
+        );
     }
     // The paper's definitions, which can put the task MAE above its RMSE.
     let _ = writeln!(

@@ -296,6 +296,22 @@ fn intprim_handwriting_heldout_against_intprims_enkf_figures() {
         (0.0078..0.0086).contains(&phase),
         "forecast phase MAE {phase}"
     );
+    // Pooled over every (t, demo) pair, the other reading of "averaged over all t, all test
+    // demos": 0.0624 / 0.0067, ahead of intprim's EnKF on both (the per-demo means weigh the
+    // short demos, whose errors are 2-3x larger, as much as the long ones).
+    let (pooled_rmse, pooled_phase) = (
+        enkf.forecast_rmse_pooled.unwrap(),
+        enkf.forecast_phase_mae_pooled.unwrap(),
+    );
+    assert!(
+        (0.0615..0.0633).contains(&pooled_rmse),
+        "pooled forecast RMSE {pooled_rmse}"
+    );
+    assert!(
+        (0.0063..0.0071).contains(&pooled_phase),
+        "pooled forecast phase MAE {pooled_phase}"
+    );
+    assert!(pooled_phase < 0.0072 && pooled_rmse < rmse);
 }
 
 #[test]
