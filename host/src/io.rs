@@ -216,6 +216,15 @@ fn check_regular(path: &Path) -> Result<()> {
 /// # Errors
 /// [`Error::Io`] when the folder cannot be read.
 pub fn demo_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    if dir.is_file() {
+        return Err(Error::Io {
+            path: dir.to_path_buf(),
+            source: std::io::Error::other(
+                "a file, not a folder: --demos, --train and --test take a folder of demo files \
+                 (*.csv, *.npy); tandem infer --input takes one demo",
+            ),
+        });
+    }
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io(dir))?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
@@ -372,11 +381,23 @@ fn csv_from(
             "the file is {encoding} text; tandem reads CSV in UTF-8 (or ASCII): save it as UTF-8"
         )));
     }
+    if let Some(kind) = compressed(reader.get_ref().bytes()) {
+        return Err(csv_err(format!(
+            "the file is {kind}, not CSV text: decompress it first"
+        )));
+    }
     if let Some(e) = reader.get_ref().error.take() {
         return Err(io(path)(e));
     }
     let columns: Vec<String> = header
-        .map_err(|e| csv_err(format!("header: {e}")))?
+        .map_err(|e| match e.kind() {
+            csv::ErrorKind::Utf8 { err, .. } => csv_err(format!(
+                "header: not UTF-8 text (field {}): tandem reads CSV in UTF-8 (or ASCII); is it \
+                 a binary file?",
+                err.field() + 1
+            )),
+            _ => csv_err(format!("header: {e}")),
+        })?
         .iter()
         .map(|c| c.trim().to_string())
         .collect();
@@ -483,6 +504,27 @@ impl<R: std::io::Read> std::io::Read for Kept<R> {
             }
         }
     }
+}
+
+/// What compressed file `start` (its first bytes) begins, by the format's magic bytes; `None`
+/// for anything else.
+fn compressed(start: &[u8]) -> Option<&'static str> {
+    // bzip2's "BZh" could begin a header ("BZheight,…"): with its block size digit and block
+    // magic only.
+    if let [b'B', b'Z', b'h', b'1'..=b'9', rest @ ..] = start {
+        if rest.starts_with(b"1AY&SY") {
+            return Some("bzip2-compressed");
+        }
+    }
+    [
+        (&b"\x1f\x8b"[..], "gzip-compressed"),
+        (b"PK\x03\x04", "a zip archive"),
+        (b"\xfd7zXZ\x00", "xz-compressed"),
+        (b"\x28\xb5\x2f\xfd", "zstd-compressed"),
+    ]
+    .into_iter()
+    .find(|(magic, _)| start.starts_with(magic))
+    .map(|(_, kind)| kind)
 }
 
 /// The encoding of a UTF-16 file from its first bytes (a byte-order mark, or ASCII text with a
@@ -1170,6 +1212,60 @@ pub(crate) mod tests {
             e.contains("missing column `x`") && e.contains("its first line starts with `#`"),
             "{e}"
         );
+    }
+
+    /// A compressed or binary file given as a CSV is named as such (it had been `header: CSV
+    /// parse error: record 0 (line 1, field: 0, byte: 0): invalid utf-8: …`).
+    #[test]
+    fn a_compressed_or_binary_csv_is_named_as_such() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, bytes, says) in [
+            (
+                "d.csv.gz",
+                &b"\x1f\x8b\x08\x00\x00\x00"[..],
+                "gzip-compressed",
+            ),
+            ("d.zip", b"PK\x03\x04\x14\x00", "a zip archive"),
+            ("d.csv.xz", b"\xfd7zXZ\x00\x00", "xz-compressed"),
+            ("d.csv.bz2", b"BZh91AY&SY\x00", "bzip2-compressed"),
+            ("d.csv.zst", b"\x28\xb5\x2f\xfd\x00", "zstd-compressed"),
+        ] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
+            assert!(e.starts_with(&p.display().to_string()), "{e}");
+            assert!(e.contains(says) && e.contains("decompress it first"), "{e}");
+        }
+        // A header that only starts like bzip2's magic is a header.
+        let p = dir.path().join("bz.csv");
+        std::fs::write(&p, "BZheight,y\n1,2\n").unwrap();
+        assert_eq!(
+            read_csv(&p, Cells::Required).unwrap().columns[0],
+            "BZheight"
+        );
+        let p = dir.path().join("binary.csv");
+        std::fs::write(&p, b"x,\xff\xfe\x00\x01,y\n1,2,3\n").unwrap();
+        let e = read_csv(&p, Cells::Required).unwrap_err().to_string();
+        assert!(
+            e.contains("header: not UTF-8 text (field 2)")
+                && e.contains("tandem reads CSV in UTF-8 (or ASCII)"),
+            "{e}"
+        );
+    }
+
+    /// A file where a folder of demos is wanted is named as such (it had been `Not a directory
+    /// (os error 20)`).
+    #[test]
+    fn a_file_given_for_a_demo_folder_is_named_as_such() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("demo_001.csv");
+        std::fs::write(&p, "x,y\n1,2\n").unwrap();
+        let e = read_folder(&p, &[], &[]).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("{}: a file, not a folder", p.display())),
+            "{e}"
+        );
+        assert!(e.contains("a folder of demo files"), "{e}");
     }
 
     #[test]
