@@ -244,6 +244,7 @@ fn infer_in<T: Real>(
         });
     }
     warnings.extend(empty_columns_warning(input, &rows, &observed));
+    warnings.extend(gated_warning(input, &steps, filter.params().gate));
     // Unless a warning above explains it (a glitch or other units can send the phase to its
     // end; with no observed value it runs open loop).
     if warnings.is_empty() {
@@ -276,6 +277,38 @@ fn infer_in<T: Real>(
         }
     }
     Ok(warnings)
+}
+
+/// `tandem infer`'s word on a gate that rejected most of the samples it tested: the filter
+/// then runs mostly open loop, on its prior alone.
+fn gated_warning<T: Real>(
+    input: &Path,
+    steps: &[infer::Step<T>],
+    gate: Option<T>,
+) -> Option<String> {
+    let gate = gate?;
+    let tested = steps.iter().filter(|s| s.status.tested()).count();
+    let outliers = steps
+        .iter()
+        .filter(|s| {
+            matches!(
+                s.status,
+                infer::SampleStatus::Filter(tandem_core::Status::Outlier)
+            )
+        })
+        .count();
+    (2 * outliers > tested).then(|| {
+        format!(
+            "{}: the gate rejected {outliers} of {} as outliers ({:.0} %), so the filter ran \
+             mostly on its prior: the model's `[filter] gate` of {} is below the NIS the input's \
+             samples reach (a sample's NIS is about its count of observed values when the model \
+             fits); raise it (e.g. 100), or check the input's units and columns",
+            input.display(),
+            count(tested, "sample"),
+            100.0 * outliers as f64 / tested as f64,
+            sci(gate.to_f64())
+        )
+    })
 }
 
 /// `tandem infer`'s word on the samples whose update the filter refused (collapsed, rejected,

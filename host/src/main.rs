@@ -170,7 +170,7 @@ fn closed_pipe(err: &anyhow::Error) -> bool {
     }
 }
 
-/// Standard output for a command's text. Its write errors name `<stdout>`. A reader that
+/// Standard output for a command's text ([`shown`] names it in a write's error). A reader that
 /// stopped reading (`| head`) is not a failure: by default the rest of the text is dropped and
 /// the command goes on to the files it still has to write (`--json`, `--report`: they had been
 /// skipped); where standard output is the command's output itself (`tandem infer` without
@@ -193,7 +193,7 @@ impl Stdout<'_> {
             self.closed = true;
             return Ok(());
         }
-        Err(std::io::Error::new(e.kind(), format!("<stdout>: {e}")))
+        Err(e)
     }
 }
 
@@ -217,6 +217,14 @@ impl Write for Stdout<'_> {
             done => done,
         }
     }
+}
+
+/// A write to standard output's result, its error naming `<stdout>`.
+fn shown(written: std::io::Result<()>) -> Result<(), tandem_host::Error> {
+    written.map_err(|source| tandem_host::Error::Io {
+        path: "<stdout>".into(),
+        source,
+    })
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -245,7 +253,9 @@ fn run(args: Args) -> anyhow::Result<()> {
                 .and_then(|()| writeln!(out, "config     {}", cli::config_source(&config_path)))
                 .and_then(|()| write!(out, "{rest}"))
                 .and_then(|()| out.flush());
-            said.map_err(|e| anyhow::anyhow!("{e}; the model was written to {}", path.display()))?;
+            said.map_err(|e| {
+                anyhow::anyhow!("<stdout>: {e}; the model was written to {}", path.display())
+            })?;
         }
         Command::Infer {
             model,
@@ -265,7 +275,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         Command::Inspect { model } => {
             let text = cli::inspect(&model)?;
-            write!(out, "{text}")?;
+            shown(write!(out, "{text}"))?;
         }
         Command::Eval {
             config,
@@ -286,11 +296,11 @@ fn run(args: Args) -> anyhow::Result<()> {
             )?;
             let config = loaded;
             let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
-            write!(out, "{}", tandem_host::eval::table(&eval))?;
+            shown(write!(out, "{}", tandem_host::eval::table(&eval)))?;
             // The report first: it creates its folder, where the JSON may go.
             if let Some(dir) = report {
                 let path = tandem_host::report::write(&eval, &dir, "")?;
-                writeln!(out, "report: {}", path.display())?;
+                shown(writeln!(out, "report: {}", path.display()))?;
             }
             if let Some(path) = json {
                 let text = serde_json::to_string_pretty(&eval)?;
@@ -302,7 +312,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             out: dir,
             seed,
         } => {
-            writeln!(out, "{}", cli::dataset(&name, &dir, seed)?)?;
+            shown(writeln!(out, "{}", cli::dataset(&name, &dir, seed)?))?;
         }
         Command::Bench {
             model,
@@ -325,27 +335,27 @@ fn run(args: Args) -> anyhow::Result<()> {
                 steps,
                 ekf.then_some(steps),
             )?;
-            writeln!(
+            shown(writeln!(
                 out,
                 "N = {}, E = {}, M = {}, {}: median step {:.2} µs (p90 {:.2} µs) over {} step{}; {:.2} % of a {:.0} Hz tick",
                 f.n, f.e, f.m, f.scalar, f.step_us, f.step_us_p90, f.steps,
                 if f.steps == 1 { "" } else { "s" }, f.budget_share * 100.0,
                 1.0 / (f.step_us / f.budget_share / 1e6)
-            )?;
+            ))?;
             if let (Some(ekf_us), Some(ratio)) = (f.ekf_step_us, f.ekf_ratio) {
-                writeln!(
+                shown(writeln!(
                     out,
                     "EKF (f64, same model and observations): median step {ekf_us:.2} µs; the EnKF step is {}",
                     cli::speedup(ratio)
-                )?;
+                ))?;
             }
             if let Some(paired) = f.ekf_ratio_paired {
-                writeln!(
+                shown(writeln!(
                     out,
                     "paired: the EnKF step is {} (median over {} rounds, each timing one pass of both over the same observations in turn: steadier where the machine's speed drifts)",
                     cli::speedup(paired),
                     cli::PAIRED_ROUNDS
-                )?;
+                ))?;
             }
             if let Some(path) = json {
                 tandem_host::io::write_atomic(&path, serde_json::to_string_pretty(&f)?.as_bytes())?;
@@ -353,10 +363,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         Command::Demo { out: dir, demos } => {
             let text = cli::demo(&dir, usize::try_from(demos)?)?;
-            write!(out, "{text}")?;
+            shown(write!(out, "{text}"))?;
         }
     }
     // StdoutLock is line-buffered: what is left unflushed fails here, not unseen at exit.
-    out.flush()?;
+    shown(out.flush())?;
     Ok(())
 }

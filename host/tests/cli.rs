@@ -828,13 +828,71 @@ fn a_failed_write_to_stdout_names_stdout() {
         ],
     );
     assert!(dir.path().join("m.tdm").is_file());
-    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(["inspect", "m.tdm"])
-        .current_dir(dir.path())
-        .stdout(full)
-        .output()
-        .unwrap();
-    assert_fails(&out, 1, &["error: <stdout>: No space left on device"]);
+    for args in [
+        &["inspect", "m.tdm"][..],
+        &["infer", "--model", "m.tdm", "--input", "demos/d0.csv"],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+            .args(args)
+            .current_dir(dir.path())
+            .stdout(full.try_clone().unwrap())
+            .output()
+            .unwrap();
+        assert_fails(&out, 1, &["error: <stdout>: No space left on device"]);
+        assert!(
+            !stderr(&out).contains("<stdout>: <stdout>"),
+            "{}",
+            stderr(&out)
+        );
+    }
+}
+
+/// A gate that rejects most samples gets a warning: the filter then runs mostly open loop
+/// (it had said nothing with 60 % of a demo gated).
+#[test]
+fn infer_warns_when_the_gate_rejects_most_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let folder = dir.path().join("demos");
+    std::fs::create_dir_all(&folder).unwrap();
+    for (i, rows) in reaches(5, 60).iter().enumerate() {
+        write_xy(&folder.join(format!("d{i}.csv")), rows);
+    }
+    for (gate, warned) in [("0.01", true), ("100", false)] {
+        let config = format!("{XY_CONFIG}\n[filter]\ngate = {gate}\n");
+        std::fs::write(dir.path().join("gated.toml"), config).unwrap();
+        let out = tandem_in(
+            dir.path(),
+            &[
+                "train",
+                "--config",
+                "gated.toml",
+                "--demos",
+                "demos",
+                "--out",
+                "g.tdm",
+            ],
+        );
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        let out = tandem_in(
+            dir.path(),
+            &["infer", "--model", "g.tdm", "--input", "demos/d2.csv"],
+        );
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        let outliers = stdout(&out).matches(",outlier,").count();
+        let err = stderr(&out);
+        if warned {
+            assert!(outliers > 30, "{outliers} outliers");
+            assert!(
+                err.contains(&format!(
+                    "warning: demos/d2.csv: the gate rejected {outliers} of 60 samples as outliers"
+                )) && err.contains("`[filter] gate` of 1e-2"),
+                "{err}"
+            );
+        } else {
+            assert_eq!(outliers, 0);
+            assert!(!err.contains("gate rejected"), "{err}");
+        }
+    }
 }
 
 #[test]
