@@ -395,6 +395,21 @@ pub fn evaluate(
     let mut runs: Vec<(String, Model, Command)> = Vec::new();
     if has_lmo {
         runs.push(("fusion".into(), model.clone(), Command::Fused));
+    } else {
+        // Said, as for the other methods a config cannot run.
+        let lacks = ["task", "joint"]
+            .into_iter()
+            .find(|word| !config.spaces.iter().any(|s| s.role == *word));
+        let why = match lacks {
+            Some(word) => format!(
+                "the config has no {word} space (role = \"{word}\"): the fusion maps the task \
+                 estimate into the joint space through the LMO"
+            ),
+            None => "the config has no [lmo] table: the fusion maps the task estimate into the \
+                     joint space through the LMO"
+                .to_string(),
+        };
+        eval.skipped.insert("fusion".into(), why);
     }
     runs.push(("enkf".into(), model.clone(), Command::Joint));
     if let Some(lmo) = &config.lmo {

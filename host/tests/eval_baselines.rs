@@ -139,6 +139,16 @@ fn the_ip_baselines_are_skipped_with_a_note_when_the_config_lacks_their_space() 
         );
         assert_eq!(json["skipped"][skipped], why.as_str(), "{json}");
         assert!(json["methods"].get(skipped).is_none(), "{json}");
+        // Nor does the fusion run, and it says why (it had left the table without a word).
+        let fusion = json["skipped"]["fusion"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{json}"));
+        assert!(
+            fusion.contains(&format!("the config has no {word} space")),
+            "{fusion}"
+        );
+        assert!(table.contains("fusion       not run: "), "{table}");
+        assert!(json["methods"].get("fusion").is_none(), "{json}");
         // The other IP baseline still runs.
         assert!(json["methods"][run]["phase_mae"].is_number(), "{json}");
     }
@@ -149,8 +159,11 @@ fn the_kinematic_map_reads_task_and_joint_columns_by_name() {
     let dir = ur5_folders();
     let base = ur5_config();
     let (_, json) = eval(dir.path(), &base);
+    // Every method runs but the fusion (this config has no LMO, and says so).
     assert!(
-        json["skipped"].as_object().is_none_or(|s| s.is_empty()),
+        json["skipped"]
+            .as_object()
+            .is_none_or(|s| s.keys().all(|k| k == "fusion")),
         "{json}"
     );
     let reversed = base
