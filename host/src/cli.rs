@@ -1232,7 +1232,7 @@ fn time_steps<F, R>(
         };
         let start = std::time::Instant::now();
         step(filter, row);
-        times.push(start.elapsed().as_secs_f64() * 1e6);
+        times.push(crate::eval::micros(start.elapsed(), 1));
         k += 1;
     }
     times.sort_by(f64::total_cmp);

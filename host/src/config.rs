@@ -340,9 +340,13 @@ impl Config {
             ));
         }
         if let Some(e) = self.ensemble {
-            if !(2..=u16::MAX as usize).contains(&e) {
+            if e < 2 {
+                return Err(format!("ensemble = {e}: must be at least 2"));
+            }
+            if e > usize::from(u16::MAX) {
                 return Err(format!(
-                    "ensemble = {e}: must be at least 2 (and at most 65535)"
+                    "ensemble = {e}: must be at most {} (the model format's limit)",
+                    u16::MAX
                 ));
             }
         }
@@ -441,8 +445,9 @@ impl Config {
         if let Some(r) = &n.measurement {
             if r.len() != observed {
                 return Err(format!(
-                    "noise.measurement: {} values for {observed} observed dofs",
-                    r.len()
+                    "noise.measurement: {} for {}",
+                    crate::error::count(r.len(), "value"),
+                    crate::error::count(observed, "observed dof")
                 ));
             }
             if let Some(bad) = r.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
@@ -981,6 +986,29 @@ mod tests {
             assert!(listed(fusion));
             assert_eq!(parse_fusion(fusion_key(fusion)), Ok(fusion));
         }
+    }
+
+    /// An ensemble past the format's limit says that limit alone, and one measurement variance
+    /// for one dof is singular (it had said "at least 2 (and at most 65535)" and "1 values for
+    /// 3 observed dofs").
+    #[test]
+    fn range_and_count_messages_say_what_is_wrong_in_good_english() {
+        let e = with("ensemble = 45", "ensemble = 70000")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("ensemble = 70000: must be at most 65535"), "{e}");
+        let e = with("ensemble = 45", "ensemble = 1")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("ensemble = 1: must be at least 2"), "{e}");
+        assert!(!e.contains("65535"), "{e}");
+        let e = with("[lmo]", "[noise]\nmeasurement = [1e-4]\n\n[lmo]")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("noise.measurement: 1 value for 3 observed dofs"),
+            "{e}"
+        );
     }
 
     #[test]

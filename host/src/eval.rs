@@ -268,6 +268,13 @@ impl Averages {
     }
 }
 
+/// `elapsed` over `steps` (at least 1) in µs, to the nanosecond: the nearest double to a
+/// figure of three decimals, which JSON then shows as such (`4.757`, where µs from seconds had
+/// given `4.757000000000001`).
+pub(crate) fn micros(elapsed: std::time::Duration, steps: usize) -> f64 {
+    (elapsed.as_nanos() as f64 / steps.max(1) as f64).round() / 1e3
+}
+
 /// Which joint estimate a filter method commands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Command {
@@ -303,7 +310,7 @@ fn run_filter<T: Real>(
         let start = Instant::now();
         let out = infer::step_row(&mut filter, row)
             .unwrap_or_else(|_| filter.estimate(tandem_core::Status::Missing, T::ZERO));
-        times.push(start.elapsed().as_secs_f64() * 1e6);
+        times.push(micros(start.elapsed(), 1));
         trace.phase.push(out.phase.to_f64());
         trace.phase_sd.push(out.phase_var.to_f64().max(0.0).sqrt());
         trace
@@ -499,7 +506,7 @@ fn run_baselines(
             let present = row.iter().any(|v| !v.is_nan());
             let start = Instant::now();
             let out = ekf.step(present.then_some(row.as_slice()));
-            avg.step_us.push(start.elapsed().as_secs_f64() * 1e6);
+            avg.step_us.push(micros(start.elapsed(), 1));
             trace.phase.push(out.phase);
             trace.phase_sd.push(out.phase_var.max(0.0).sqrt());
             trace.task.push(out.task.0.clone());
@@ -542,7 +549,7 @@ fn run_baselines(
         for (i, s) in streams.iter().enumerate() {
             let start = Instant::now();
             let outs = ip.run(&s.observed, IP_STRIDE);
-            let per_step = start.elapsed().as_secs_f64() * 1e6 / outs.len().max(1) as f64;
+            let per_step = micros(start.elapsed(), outs.len());
             avg.step_us
                 .extend(std::iter::repeat_n(per_step, outs.len()));
             let mut trace = Trace::default();
@@ -702,7 +709,7 @@ fn run_kinematic(
         } else {
             kinematic_map(&q0, &task, &vars, jacobian, rows)
         };
-        let per_step = start.elapsed().as_secs_f64() * 1e6 / mapped.len().max(1) as f64;
+        let per_step = micros(start.elapsed(), mapped.len());
         avg.step_us
             .extend(std::iter::repeat_n(per_step, mapped.len()));
         // Back from the arm's joint order to the config's.
@@ -844,6 +851,15 @@ pub fn table(eval: &Evaluation) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn step_times_are_whole_nanoseconds_in_microseconds() {
+        use std::time::Duration;
+        assert_eq!(micros(Duration::from_nanos(4757), 1).to_string(), "4.757");
+        assert_eq!(micros(Duration::from_nanos(6480), 1).to_string(), "6.48");
+        assert_eq!(micros(Duration::from_nanos(10_000), 3).to_string(), "3.333");
+        assert_eq!(micros(Duration::from_nanos(10_000), 0).to_string(), "10");
+    }
     use std::path::Path;
 
     /// The plan for built-in config `name` with `from` replaced by `to` (which must be in it),
