@@ -302,7 +302,11 @@ impl ModelFile {
         } else {
             Some(serde_json::from_slice(meta).map_err(|e| Error::Metadata {
                 path: path.to_path_buf(),
-                message: e.to_string(),
+                message: if e.is_data() {
+                    format!("JSON, but not the metadata tandem writes ({e})")
+                } else {
+                    format!("not JSON ({e})")
+                },
             })?)
         };
         let mut file = Self {
@@ -462,6 +466,34 @@ mod tests {
             meta.check(&crate::train::layout(&one)),
             Err("space 0 (`taker`) names 3 columns, the model's space has 1 dof".into())
         );
+    }
+
+    /// Metadata that is not JSON says so (it had given serde's bare `expected value at line 1
+    /// column 1`, for FORMAT.md's example too).
+    #[test]
+    fn metadata_that_is_not_json_is_named_as_such() {
+        let data = crate::datasets::generate_sized("handwriting", 1, 6).unwrap();
+        let config = Config::built_in("handwriting").unwrap();
+        let model = crate::train(&data.train, &config).unwrap();
+        let params: Params<f32> = model.params.cast();
+        let ensemble: Vec<f32> = model.ensemble.iter().map(|&v| v as f32).collect();
+        for (meta, says) in [
+            (
+                &b"demo of 2023"[..],
+                "model metadata: not JSON (expected value at line 1 column 1)",
+            ),
+            (
+                b"{\"spaces\": 3}",
+                "model metadata: JSON, but not the metadata tandem writes (invalid type",
+            ),
+        ] {
+            let mut out = vec![0u8; model::encoded_len_with_metadata(&params, meta.len()).unwrap()];
+            model::encode_with_metadata(&params, &ensemble, meta, &mut out).unwrap();
+            let err = ModelFile::from_bytes(out, Path::new("m.tdm"))
+                .unwrap_err()
+                .to_string();
+            assert!(err.starts_with(&format!("m.tdm: {says}")), "{err}");
+        }
     }
 
     #[test]
