@@ -42,6 +42,9 @@ pub fn train(config: &Config, demos_dir: &Path, out: &Path) -> Result<String> {
     let model = crate::train::train(&demos, config)?;
     bar.finish_and_clear();
     let bytes = model.save(out)?;
+    for warning in crate::train::quaternion_warnings(&demos, config) {
+        eprintln!("warning: {warning}");
+    }
     let mut s = String::new();
     let _ = writeln!(s, "model      {} -> {}", config.name, out.display());
     let _ = writeln!(s, "demos      {} from {}", demos.len(), demos_dir.display());

@@ -610,6 +610,106 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
     Ok(model)
 }
 
+/// Warnings on what training cannot fix in the demos: a space of four columns whose every row
+/// is a unit quaternion (norm within 1 % of 1), with the sign of its largest component not the
+/// same in every demo. q and −q are one rotation, but the ensemble averages the demos' values,
+/// so the mean there, and the forecast, are no rotation at all.
+pub fn quaternion_warnings(demos: &[Demo], config: &Config) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for space in config.spaces.iter().filter(|s| s.columns.len() == 4) {
+        let at: Option<Vec<usize>> = space
+            .columns
+            .iter()
+            .map(|c| demos.first().and_then(|d| d.column_index(c)))
+            .collect();
+        let Some(at) = at else { continue };
+        // Each demo's rows, as long as every demo holds the columns where the first does.
+        if demos.iter().any(|d| {
+            space
+                .columns
+                .iter()
+                .zip(&at)
+                .any(|(c, &i)| d.column_index(c) != Some(i))
+        }) {
+            continue;
+        }
+        let unit = demos.iter().all(|d| {
+            d.samples.iter().all(|r| {
+                let q: Vec<f64> = at
+                    .iter()
+                    .map(|&i| r.get(i).copied().unwrap_or(f64::NAN))
+                    .collect();
+                let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+                !norm.is_finite() || (norm - 1.0).abs() <= 0.01
+            })
+        }) && demos.iter().any(|d| !d.is_empty());
+        if !unit {
+            continue;
+        }
+        // The component largest on average over every demo's rows, and each demo's sign of it.
+        let mean_abs = |c: usize| -> f64 {
+            let values: Vec<f64> = demos
+                .iter()
+                .flat_map(|d| d.samples.iter().filter_map(|r| r.get(at[c]).copied()))
+                .filter(|v| v.is_finite())
+                .collect();
+            values.iter().map(|v| v.abs()).sum::<f64>() / values.len().max(1) as f64
+        };
+        let c = (0..4)
+            .max_by(|&a, &b| mean_abs(a).total_cmp(&mean_abs(b)))
+            .unwrap_or(0);
+        let sum = |d: &Demo| -> f64 {
+            d.samples
+                .iter()
+                .filter_map(|r| r.get(at[c]).copied())
+                .filter(|v| v.is_finite())
+                .sum()
+        };
+        let above: Vec<&Demo> = demos.iter().filter(|d| sum(d) > 0.0).collect();
+        let below = demos.iter().filter(|d| sum(d) < 0.0).count();
+        if above.is_empty() || below == 0 {
+            continue;
+        }
+        // The fewer side by name, a few of them.
+        let (fewer, side) = if above.len() <= below {
+            (
+                above.iter().map(|d| d.origin()).collect::<Vec<_>>(),
+                "above",
+            )
+        } else {
+            (
+                demos
+                    .iter()
+                    .filter(|d| sum(d) < 0.0)
+                    .map(|d| d.origin())
+                    .collect(),
+                "below",
+            )
+        };
+        let shown: Vec<String> = fewer.iter().take(3).cloned().collect();
+        let more = fewer.len().saturating_sub(3);
+        let column = &space.columns[c];
+        warnings.push(format!(
+            "space `{}` ({}): its rows are unit quaternions whose sign differs between demos ({} \
+             of {} have {column} > 0, {below} below 0: {}{} {side}): q and −q are one rotation, \
+             but the model averages the demos' values, so its mean and forecast there are no \
+             rotation; put every demo in one hemisphere (negate the rows whose {column} is \
+             below 0, say) before training",
+            space.name,
+            space.columns.join(", "),
+            above.len(),
+            demos.len(),
+            shown.join(", "),
+            if more > 0 {
+                format!(" and {more} more")
+            } else {
+                String::new()
+            },
+        ));
+    }
+    warnings
+}
+
 /// Puts every member one step before its demo's first sample: δ = −δ̇ and ℓ stepped back by
 /// δ̇ (exact: ℓ holds a polynomial's Taylor terms). The filter predicts before it updates, so
 /// the first sample (phase 0) then meets the members at δ = 0; starting them at δ = 0 put it at
@@ -695,6 +795,52 @@ fn initial_ensemble(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Unit quaternions whose sign differs between demos (the handover data's baton: 36 of 95
+    /// demos at q3 ≈ +1, 59 at −1) average to no rotation at all: a warning names the space,
+    /// the component and the counts (the forecast had shown q3 at −0.25, then −1.86, without a
+    /// word).
+    #[test]
+    fn unit_quaternions_of_both_signs_across_demos_get_a_warning() {
+        let config = Config::built_in("handover").unwrap();
+        let columns: Vec<String> = config.all_columns();
+        let demo = |i: usize, sign: f64| {
+            let samples = (0..20)
+                .map(|k| {
+                    let a = 0.01 * k as f64;
+                    columns
+                        .iter()
+                        .map(|c| match c.as_str() {
+                            "baton_q0" => sign * a.sin(),
+                            "baton_q3" => sign * a.cos(),
+                            c if c.ends_with("_q1") || c.ends_with("_q2") => 0.0,
+                            c if c.ends_with("_q0") => 1.0,
+                            _ => 0.1 * k as f64,
+                        })
+                        .collect()
+                })
+                .collect();
+            Demo::new(format!("d{i}"), columns.clone(), samples)
+        };
+        let same: Vec<Demo> = (0..4).map(|i| demo(i, -1.0)).collect();
+        assert_eq!(quaternion_warnings(&same, &config), Vec::<String>::new());
+        let mixed: Vec<Demo> = (0..5)
+            .map(|i| demo(i, if i < 2 { 1.0 } else { -1.0 }))
+            .collect();
+        let warnings = quaternion_warnings(&mixed, &config);
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        assert!(
+            warnings[0].starts_with(
+                "space `baton-orientation` (baton_q0, baton_q1, baton_q2, baton_q3): its rows are \
+                 unit quaternions whose sign differs between demos (2 of 5 have baton_q3 > 0, 3 \
+                 below 0: d0, d1 above)"
+            ),
+            "{}",
+            warnings[0]
+        );
+        // The taker's hand is not a quaternion (3 columns): nothing said of it.
+        assert!(!warnings[0].contains("taker"));
+    }
 
     #[test]
     fn one_demo_is_refused_since_the_ensemble_needs_their_spread() {
