@@ -154,6 +154,75 @@ fn merge_coinciding(series: Vec<Series>, tol: f64) -> Vec<Series> {
     out
 }
 
+/// Decimals for the y ticks of a span: those of plotters' own step (0.1 for a span of 0.85,
+/// 0.02 for 0.11).
+fn tick_decimals(span: f64) -> usize {
+    let step = span / 5.0;
+    if !(step.is_finite() && step > 0.0) {
+        return 1;
+    }
+    (-step.log10().floor()).clamp(1.0, 12.0) as usize
+}
+
+/// A tick label: `decimals` digits after the point, zero never signed (plotters had printed
+/// `-0.0` for a tick at a rounding below zero).
+fn tick(v: f64, decimals: usize) -> String {
+    let text = format!("{v:.decimals$}");
+    if text.starts_with('-') && text[1..].chars().all(|c| c == '0' || c == '.') {
+        text[1..].to_string()
+    } else {
+        text
+    }
+}
+
+/// The corner of the plot whose legend box would cover the fewest of the series' points (and
+/// bands), for `labels` legend rows on a plot of x in `xs` and y in `ys`: the legend is drawn
+/// over the lines, and in the upper right by default it had hidden the methods' lines where
+/// they end. Ties keep the upper right.
+fn legend_corner(series: &[Series], xs: (f64, f64), ys: (f64, f64)) -> SeriesLabelPosition {
+    const PLOT_WIDTH_PX: f64 = 640.0;
+    // The legend's size as plotters draws it: a row of about 20 px per series and about 7 px
+    // per character of its longest label, 30 px of swatch and margin.
+    let longest = series
+        .iter()
+        .map(|s| s.label().chars().count())
+        .max()
+        .unwrap_or(0);
+    let w = ((longest as f64 * 7.0 + 40.0) / PLOT_WIDTH_PX).min(1.0);
+    let h = ((series.len() as f64 * 20.0 + 10.0) / PLOT_HEIGHT_PX).min(1.0);
+    let (span_x, span_y) = ((xs.1 - xs.0).max(1e-12), (ys.1 - ys.0).max(1e-12));
+    let covered = |right: bool, upper: bool| {
+        let inside = |&(x, y): &(f64, f64)| {
+            let (u, v) = ((x - xs.0) / span_x, (y - ys.0) / span_y);
+            let across = if right { u >= 1.0 - w } else { u <= w };
+            let up = if upper { v >= 1.0 - h } else { v <= h };
+            across && up
+        };
+        series
+            .iter()
+            .map(|s| {
+                let band = s.band.iter().flatten().zip(&s.points);
+                let bounds = band.flat_map(|((lo, hi), (x, _))| [(*x, *lo), (*x, *hi)]);
+                s.points
+                    .iter()
+                    .copied()
+                    .chain(bounds)
+                    .filter(inside)
+                    .count()
+            })
+            .sum::<usize>()
+    };
+    [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ]
+    .into_iter()
+    .min_by_key(|&(_, right, upper)| covered(right, upper))
+    .map_or(SeriesLabelPosition::UpperRight, |(corner, _, _)| corner)
+}
+
 /// A line chart of named series over a shared x axis, written as SVG text; `path` names the
 /// figure in errors.
 fn line_chart(
@@ -194,6 +263,8 @@ fn line_chart(
     // The truth last, on top.
     let (truth, methods): (Vec<Series>, Vec<Series>) = series.into_iter().partition(|s| s.truth);
     let n = methods.len();
+    let drawn: Vec<Series> = methods.iter().chain(&truth).cloned().collect();
+    let corner = legend_corner(&drawn, (x0, x1), (y0 - pad, y1 + pad));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 360)).into_drawing_area();
@@ -205,10 +276,12 @@ fn line_chart(
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
             .map_err(|e| err(&e))?;
+        let decimals = tick_decimals(y1 - y0 + 2.0 * pad);
         chart
             .configure_mesh()
             .x_desc(x_label)
             .y_desc(y_label)
+            .y_label_formatter(&|v| tick(*v, decimals))
             .draw()
             .map_err(|e| err(&e))?;
         let styled = methods
@@ -263,6 +336,7 @@ fn line_chart(
         }
         chart
             .configure_series_labels()
+            .position(corner)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
@@ -639,4 +713,45 @@ fn remove_stale(dir: &Path, written: &[&str]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn corner_of(points: Vec<Point>) -> SeriesLabelPosition {
+        let series = vec![Series::new("fusion", points)];
+        legend_corner(&series, (0.0, 1.0), (0.0, 1.0))
+    }
+
+    #[test]
+    fn tick_labels_never_sign_zero() {
+        assert_eq!(tick(-1e-17, 1), "0.0");
+        assert_eq!(tick(-0.04, 1), "0.0");
+        assert_eq!(tick(-0.1, 1), "-0.1");
+        assert_eq!(tick(0.25, 2), "0.25");
+        assert_eq!(tick_decimals(0.8), 1);
+        assert_eq!(tick_decimals(0.11), 2);
+        assert_eq!(tick_decimals(8.0), 1);
+        assert_eq!(tick_decimals(0.011), 3);
+    }
+
+    /// The legend goes where the lines are not (it had covered the methods' lines where they
+    /// end, in the upper right, as in the ur5 report's task figure).
+    #[test]
+    fn the_legend_takes_the_emptiest_corner() {
+        let rising: Vec<Point> = (0..=100)
+            .map(|k| (k as f64 / 100.0, k as f64 / 100.0))
+            .collect();
+        assert!(matches!(corner_of(rising), SeriesLabelPosition::UpperLeft));
+        let falling: Vec<Point> = (0..=100)
+            .map(|k| (k as f64 / 100.0, 1.0 - k as f64 / 100.0))
+            .collect();
+        assert!(matches!(
+            corner_of(falling),
+            SeriesLabelPosition::UpperRight
+        ));
+        let high: Vec<Point> = (0..=100).map(|k| (k as f64 / 100.0, 0.95)).collect();
+        assert!(matches!(corner_of(high), SeriesLabelPosition::LowerRight));
+    }
 }
