@@ -17,8 +17,11 @@
 //! `--fusion full` gives the synthetic model the full-covariance fusion (default `diagonal`).
 //! `--model` takes a model file instead of the synthetic one (e.g. `tandem train`'s),
 //! `--recording` a recording instead of the synthetic one (any number of samples, M
-//! little-endian `f32` each); either is copied into DIR and the replay's output written beside
-//! them, for `board/size.sh --assets DIR`.
+//! little-endian `f32` each, in the model's observed column order: `tandem infer --model M.tdm
+//! --input DEMO.csv --recording R.f32` writes one, reading the columns by name; a raw recording
+//! has no header, so this example can check only that it holds whole samples); either is
+//! copied into DIR and the replay's output written beside them, for `board/size.sh --assets
+//! DIR`.
 //!
 //! The replay runs at the image's sizes, `board/src/size.rs` (N, E, M, JOINTS, RATE_HZ), which
 //! this example reads as the image does: for a model of another size, set them there (`tandem

@@ -88,10 +88,22 @@ fn progress(len: u64, what: &'static str) -> indicatif::ProgressBar {
     }
 }
 
+/// Where `tandem infer` writes, besides its warnings.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InferOutputs<'a> {
+    /// The outputs CSV (standard output without it).
+    pub out: Option<&'a Path>,
+    /// The sample (0-based) after which to forecast the rest of the trajectory.
+    pub forecast: Option<usize>,
+    /// The board image's recording of the input's observed values (`recording.f32`).
+    pub recording: Option<&'a Path>,
+}
+
 /// `tandem infer`; returns the warnings for standard error (an input whose median NIS is
-/// implausible for the model: [`infer::implausible_nis`]). Every output file (`out`, and with
-/// `forecast_at` its [`forecast_path`]) is checked before the model is read, so that one that
-/// cannot be written leaves the other unwritten too, and none may be the input or the model.
+/// implausible for the model: [`infer::implausible_nis`]). Every output file (`out`, with
+/// `forecast` its [`forecast_path`], and `recording`) is checked before the model is read, so
+/// that one that cannot be written leaves the others unwritten too, and none may be the input
+/// or the model.
 ///
 /// # Errors
 /// [`Error::Output`] for an output file that is `input` or `model` (`x.csv: --out is the input
@@ -100,10 +112,32 @@ fn progress(len: u64, what: &'static str) -> indicatif::ProgressBar {
 pub fn infer(
     model: &Path,
     input: &Path,
-    out: Option<&Path>,
-    forecast_at: Option<usize>,
+    outputs: &InferOutputs<'_>,
     stdout: &mut dyn Write,
 ) -> Result<Vec<String>> {
+    let (out, forecast_at) = (outputs.out, outputs.forecast);
+    if let Some(path) = outputs.recording {
+        let inputs = [
+            Input::new(input, "the input demo"),
+            Input::new(model, "the model file"),
+        ];
+        refuse_input(path, "--recording", "file", &inputs)?;
+        check_out_file(path, "the recording")?;
+        let others = [
+            out.map(Path::to_path_buf),
+            out.filter(|_| forecast_at.is_some()).map(forecast_path),
+        ];
+        if others
+            .iter()
+            .flatten()
+            .any(|o| o == path || same_file(o, path))
+        {
+            return Err(Error::Output {
+                path: path.to_path_buf(),
+                message: "--recording is an output of --out too; give another file".into(),
+            });
+        }
+    }
     if let Some(path) = out {
         let inputs = [
             Input::new(input, "the input demo"),
@@ -127,9 +161,9 @@ pub fn infer(
     }
     let file = ModelFile::read(model)?;
     if file.header.scalar == 8 {
-        infer_in::<f64>(&file, model, input, out, forecast_at, stdout)
+        infer_in::<f64>(&file, model, input, outputs, stdout)
     } else {
-        infer_in::<f32>(&file, model, input, out, forecast_at, stdout)
+        infer_in::<f32>(&file, model, input, outputs, stdout)
     }
 }
 
@@ -137,10 +171,10 @@ fn infer_in<T: Real>(
     file: &ModelFile,
     model: &Path,
     input: &Path,
-    out: Option<&Path>,
-    forecast_at: Option<usize>,
+    outputs: &InferOutputs<'_>,
     stdout: &mut dyn Write,
 ) -> Result<Vec<String>> {
+    let (out, forecast_at) = (outputs.out, outputs.forecast);
     let meta = file.metadata.as_ref().ok_or_else(|| Error::Metadata {
         path: model.to_path_buf(),
         message: "no column names in this model file".into(),
@@ -263,6 +297,14 @@ fn infer_in<T: Real>(
     let mut buf = Vec::new();
     infer::write_outputs(&mut buf, &shape, &steps, &task_cols, &joint_cols)
         .map_err(crate::error::io(input))?;
+    if let Some(path) = outputs.recording {
+        let bytes: Vec<u8> = rows
+            .iter()
+            .flatten()
+            .flat_map(|&v| (v as f32).to_le_bytes())
+            .collect();
+        write_atomic(path, &bytes)?;
+    }
     match out {
         Some(path) => {
             write_atomic(path, &buf)?;

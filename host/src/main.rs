@@ -59,6 +59,12 @@ enum Command {
         /// linspace spaces them (a single row at the estimate itself).
         #[arg(long)]
         forecast: Option<usize>,
+        /// Also write the input's observed values as the board image's recording (its
+        /// `recording.f32`: M little-endian f32 a sample, in the model's observed column order,
+        /// an empty cell as NaN, which the firmware takes as a non-finite sample), for
+        /// make_assets (board/README.md).
+        #[arg(long)]
+        recording: Option<PathBuf>,
     },
     /// Show what is in a model file, and whether the shipped board image takes it as is (if
     /// not, what to change).
@@ -262,6 +268,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             input,
             out: path,
             forecast,
+            recording,
         } => {
             // `-` is standard input, as for most tools (it had been a file named `-`).
             let input = if input.as_os_str() == "-" {
@@ -269,7 +276,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             } else {
                 input
             };
-            for warning in cli::infer(&model, &input, path.as_deref(), forecast, &mut out)? {
+            let outputs = cli::InferOutputs {
+                out: path.as_deref(),
+                forecast,
+                recording: recording.as_deref(),
+            };
+            for warning in cli::infer(&model, &input, &outputs, &mut out)? {
                 eprintln!("warning: {warning}");
             }
         }

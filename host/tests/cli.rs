@@ -847,6 +847,58 @@ fn a_failed_write_to_stdout_names_stdout() {
     }
 }
 
+/// `tandem infer --recording R.f32` writes the input's observed values as the board image's
+/// recording: M little-endian f32 a sample in the model's observed column order, read by name
+/// (board/README.md had a Python one-liner whose column list a user could get wrong, and
+/// make_assets cannot tell: it had replayed 6 values a sample into an M = 3 model as twice the
+/// samples).
+#[test]
+fn infer_writes_the_board_recording_in_the_models_column_order() {
+    let dir = tempfile::tempdir().unwrap();
+    train_xy(dir.path(), &reaches(5, 30));
+    // Columns in another order, an extra one, and an empty observed cell.
+    std::fs::write(
+        dir.path().join("in.csv"),
+        "y,notes,x\n0.5,a,0.25\n0.75,b,\n1.0,c,-2.5\n",
+    )
+    .unwrap();
+    let out = infer_xy(
+        dir.path(),
+        "in.csv",
+        &["--recording", "rec.f32", "--out", "o.csv"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let bytes = std::fs::read(dir.path().join("rec.f32")).unwrap();
+    let values: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    assert_eq!(values.len(), 3);
+    assert_eq!((values[0], values[2]), (0.25, -2.5));
+    assert!(values[1].is_nan());
+    // Not over the input or the model.
+    for (over, is) in [
+        ("in.csv", "the input demo"),
+        ("model.tdm", "the model file"),
+    ] {
+        let out = infer_xy(dir.path(), "in.csv", &["--recording", over]);
+        assert_fails(
+            &out,
+            1,
+            &[&format!("{over}: --recording is {is}; give another file")],
+        );
+    }
+    assert!(std::fs::read(dir.path().join("model.tdm"))
+        .unwrap()
+        .starts_with(b"TNDM"));
+    let out = infer_xy(
+        dir.path(),
+        "in.csv",
+        &["--recording", "o.csv", "--out", "o.csv"],
+    );
+    assert_fails(&out, 1, &["o.csv: --recording is an output of --out too"]);
+}
+
 /// A gate that rejects most samples gets a warning: the filter then runs mostly open loop
 /// (it had said nothing with 60 % of a demo gated).
 #[test]

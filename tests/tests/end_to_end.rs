@@ -61,7 +61,16 @@ fn handover_train_then_infer_beats_the_training_mean() {
     for path in held_out.iter().take(3) {
         let out = dir.path().join("pred.csv");
         let mut sink = Vec::new();
-        cli::infer(&model_path, path, Some(&out), None, &mut sink).unwrap();
+        cli::infer(
+            &model_path,
+            path,
+            &cli::InferOutputs {
+                out: Some(&out),
+                ..Default::default()
+            },
+            &mut sink,
+        )
+        .unwrap();
         // The prediction CSV has a text `status` column: pick the three columns by hand.
         let text = std::fs::read_to_string(&out).unwrap();
         let mut lines = text.lines();
