@@ -53,6 +53,9 @@ pub enum Error {
     Scalar {
         /// Tag in the file (4 = f32, 8 = f64).
         found: u8,
+        /// The filter's tag, or 0 where any known tag would do (a tag neither 4 nor 8, found
+        /// before a filter is chosen: [`crate::model::read_header`]).
+        expected: u8,
     },
     /// The model file ends early.
     Truncated,
@@ -101,7 +104,20 @@ impl fmt::Display for Error {
             Self::Parameter => f.write_str("model parameter out of range"),
             Self::Magic => f.write_str("not a tandem model file (bad magic bytes)"),
             Self::Version { found } => write!(f, "unsupported model format version {found}"),
-            Self::Scalar { found } => write!(f, "unsupported scalar tag {found}"),
+            Self::Scalar { found, expected } => {
+                let name = |tag: u8| match tag {
+                    4 => Some("f32"),
+                    8 => Some("f64"),
+                    _ => None,
+                };
+                match (name(found), name(expected)) {
+                    (Some(file), Some(filter)) => write!(
+                        f,
+                        "model is {file} (scalar tag {found}) and this filter runs {filter}"
+                    ),
+                    _ => write!(f, "unsupported scalar tag {found} (4 for f32, 8 for f64)"),
+                }
+            }
             Self::Truncated => f.write_str("model file is truncated"),
             Self::Checksum => f.write_str("model file checksum mismatch (corrupted)"),
             Self::Trailing { extra } => write!(

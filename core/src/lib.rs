@@ -103,3 +103,10 @@ pub use params::{Fusion, Noise, Params};
 pub use real::Real;
 pub use rng::Pcg32;
 pub use storage::{Buffers, Parts, Storage};
+
+// The crates whose types are part of this API ([`Layout::spaces`] is a `heapless::Vec`,
+// [`Layout::lmo_term`] gives a `nalgebra` view, the filter takes a `rand_core::RngCore`): the
+// versions tandem-core is built with, for a caller that does not depend on them itself.
+pub use heapless;
+pub use nalgebra;
+pub use rand_core;

@@ -108,7 +108,10 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
     }
     let scalar = header.get(6).copied().ok_or(Error::Truncated)?;
     if scalar != 4 && scalar != 8 {
-        return Err(Error::Scalar { found: scalar });
+        return Err(Error::Scalar {
+            found: scalar,
+            expected: 0,
+        });
     }
     if total_len as usize != bytes.len() {
         return Err(Error::Body);
@@ -125,6 +128,25 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
     })
 }
 
+/// The model at the start of `area`, a region that may be larger than the model: a flash
+/// partition, say, whose erased rest reads 0xFF. Its own bytes when its header's length pair is
+/// intact and the checksum holds at that length ([`read_header`] refuses such an area as
+/// [`Error::Trailing`], bytes appended to a model); the area itself when the model fills it.
+///
+/// # Errors
+/// Those of [`read_header`] on the area, but `Trailing`.
+pub fn within(area: &[u8]) -> Result<&[u8], Error> {
+    match read_header(area) {
+        Ok(_) => Ok(area),
+        Err(Error::Trailing { extra }) => area
+            .len()
+            .checked_sub(extra as usize)
+            .and_then(|len| area.get(..len))
+            .ok_or(Error::Truncated),
+        Err(e) => Err(e),
+    }
+}
+
 /// Decodes a model file: its parameters, and its ensemble written into `ensemble` (which must
 /// hold exactly E·N values).
 ///
@@ -138,6 +160,7 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
     if header.scalar != T::TAG {
         return Err(Error::Scalar {
             found: header.scalar,
+            expected: T::TAG,
         });
     }
     let body_len = header.body_len as usize;
@@ -176,7 +199,9 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
     let weights_start = layout.weights_offset(0);
     for (x, values) in ensemble
         .chunks_exact_mut(n.max(1))
-        .zip(data.chunks_exact(n.max(1) * T::BYTES))
+        // A row's bytes, provably not 0 (a product that wrapped would have made
+        // `chunks_exact` keep its panic path in builds that cannot see n is small).
+        .zip(data.chunks_exact(n.max(1).saturating_mul(T::BYTES).max(1)))
     {
         let mut values = values.chunks_exact(T::BYTES);
         let mut put = |at: usize| -> Result<(), Error> {

@@ -216,6 +216,26 @@ fn bytes_appended_to_an_intact_model_are_named_as_such() {
     );
 }
 
+/// A model at the start of a larger flash area (erased to 0xFF) is taken off its front by
+/// `model::within`; `read_header` on the whole area says `Trailing`, which had left a firmware
+/// with the model in a partition no way to find its length.
+#[test]
+fn a_model_in_a_larger_flash_area_is_found_by_within() {
+    let bytes = file::<f32>(META);
+    let mut area = bytes.clone();
+    area.resize(32 * 1024, 0xFF);
+    assert!(matches!(read_header(&area), Err(Error::Trailing { .. })));
+    assert_eq!(tandem_core::model::within(&area), Ok(&bytes[..]));
+    assert_eq!(tandem_core::model::within(&bytes), Ok(&bytes[..]));
+    // An erased area, or a damaged model in one, is still refused.
+    assert_eq!(tandem_core::model::within(&[0xFF; 4096]), Err(Error::Magic));
+    let mut damaged = area.clone();
+    damaged[40] ^= 1;
+    assert_eq!(tandem_core::model::within(&damaged), Err(Error::Checksum));
+    let mut scratch = vec![0.0f32; E * N];
+    decode(tandem_core::model::within(&area).unwrap(), &mut scratch).unwrap();
+}
+
 #[test]
 fn each_header_check_gives_its_own_error() {
     let good = file::<f32>(META);
@@ -239,7 +259,10 @@ fn each_header_check_gives_its_own_error() {
     }
     assert_eq!(
         read_header(&edited(6, &[2])),
-        Err(Error::Scalar { found: 2 })
+        Err(Error::Scalar {
+            found: 2,
+            expected: 0
+        })
     );
     // A consistent length pair that disagrees with the file, under a valid checksum.
     let len = good.len() as u32 - 1;
@@ -249,15 +272,39 @@ fn each_header_check_gives_its_own_error() {
 
     // The scalar must be the filter's.
     let mut as_f64 = vec![0.0f64; E * N];
-    assert_eq!(decode(&good, &mut as_f64), Err(Error::Scalar { found: 4 }));
+    let f32_in_f64 = Error::Scalar {
+        found: 4,
+        expected: 8,
+    };
+    assert_eq!(decode(&good, &mut as_f64), Err(f32_in_f64));
+    // Said as what it is, not as a tag this build cannot read (it had been "unsupported scalar
+    // tag 4").
+    assert_eq!(
+        f32_in_f64.to_string(),
+        "model is f32 (scalar tag 4) and this filter runs f64"
+    );
+    assert_eq!(
+        Error::Scalar {
+            found: 2,
+            expected: 0
+        }
+        .to_string(),
+        "unsupported scalar tag 2 (4 for f32, 8 for f64)"
+    );
     assert_eq!(
         decode(&file::<f64>(b""), &mut scratch),
-        Err(Error::Scalar { found: 8 })
+        Err(Error::Scalar {
+            found: 8,
+            expected: 4
+        })
     );
     let b = buffers(&small::<f64>().0, vec![0.0; E * N]);
     assert_eq!(
         VecFilter::<f64>::from_model(&good, b).unwrap_err(),
-        Error::Scalar { found: 4 }
+        Error::Scalar {
+            found: 4,
+            expected: 8
+        }
     );
 
     // Header dimensions against the body's layout.
@@ -348,7 +395,10 @@ fn from_model_checks_the_storage_it_was_compiled_for() {
     let mut f64_storage = Storage::<f64, N, E, M>::new();
     assert_eq!(
         Filter::<f64, _>::from_model(&bytes, &mut f64_storage).unwrap_err(),
-        Error::Scalar { found: 4 }
+        Error::Scalar {
+            found: 4,
+            expected: 8
+        }
     );
     // Host scratch of the wrong length.
     let (params, _) = small::<f32>();

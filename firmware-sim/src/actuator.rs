@@ -8,8 +8,10 @@ use tandem_core::Estimate;
 /// - [`Actuator::JOINTS`] is the number of joints driven; the loop refuses at boot a model whose
 ///   joint space has another number of dofs.
 /// - [`Actuator::command`] gets the fused joint-space estimate (eq. 7) of one tick: `mean()` is
-///   the position target per joint (radians), `var()` its variance (rad²), [`Actuator::JOINTS`]
-///   of each, always finite. It must not block past the tick (queue the command to the drives).
+///   the position target per joint, `var()` its variance, in the units of the training demos'
+///   joint columns (radians and rad² for the shipped datasets), [`Actuator::JOINTS`] of each,
+///   always finite but not bounded: a model trained without `[filter] gate` takes a tracker
+///   glitch in full (crate docs, Embedding), so clamp to the joints' range here. It must not block past the tick (queue the command to the drives).
 ///   It returns an [`ActuatorError`] when the drives did not take the command (a bus error, a
 ///   drive in fault): the loop counts it ([`crate::Counters::command_errors`]), reports the
 ///   first of each stretch ([`crate::Event::CommandFailed`]), stops the robot after

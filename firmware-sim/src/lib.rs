@@ -36,6 +36,32 @@
 //!   [`replay::RecordingLog`]; all `no_std`, on borrowed slices, so the board image uses them to
 //!   replay its recording from flash.
 //!
+//! ## Embedding
+//!
+//! What a firmware of one's own (not `board/`) needs to know of the loop:
+//!
+//! - **A model in a flash partition** larger than it (its erased rest reads 0xFF) is refused
+//!   whole ([`tandem_core::Error::Trailing`]: bytes after the model's end). Boot on its own
+//!   bytes: `Firmware::boot(tandem_core::model::within(PARTITION)?, …)`.
+//! - **Glitches.** A model trained without `[filter] gate` (the shipped configs' default) takes
+//!   every finite sample in full: one tracker frame 1000 m off moved a `ur5` command to 37.6
+//!   rad. For a robot, train with a gate (e.g. `gate = 100`, `host/CONFIG.md`) so such samples
+//!   are outliers, and clamp commands to the joints' range in [`Actuator::command`].
+//! - **Partial samples.** A sample with any NaN or infinite value is predicted over as a whole
+//!   ([`Sample::values`]); the loop has no partial update (tandem-core's
+//!   [`tandem_core::Filter::step_partial`] has one, for a loop of one's own).
+//! - **Freshness.** The loop steps on the newest sample since the last tick without reading
+//!   its [`Sample::time_us`]: a sensor drops stale samples itself.
+//! - **Units** are those of the training demos: metres in, radians out for the shipped
+//!   datasets.
+//! - **Panics.** Nothing here or in tandem-core panics on any input, and the board's image,
+//!   built with `opt-level = "s"` and fat LTO, links no panic path (`board/size.sh
+//!   --deny-panics` checks it). Another profile may keep a bounds check the optimiser there
+//!   proves unreachable: a `--deny-panics` of one's own holds for the board's profile.
+//! - **Dependencies.** `tandem_core::heapless`, `tandem_core::nalgebra` and
+//!   `tandem_core::rand_core` are the versions its API uses (a `Layout`'s spaces are a
+//!   `heapless::Vec`).
+//!
 //! ## Sizes
 //!
 //! | name | meaning |

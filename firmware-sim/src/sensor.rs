@@ -5,10 +5,14 @@
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Sample<const M: usize> {
-    /// When the sample was received, on the loop's [`crate::Clock`] (µs).
+    /// When the sample was received, on the loop's [`crate::Clock`] (µs). The loop does not
+    /// read it: it steps on the newest sample [`Sensor::poll`] gave since the last tick, however
+    /// old, so a sensor that can hand over a stale sample must drop it itself.
     pub time_us: u64,
     /// One value per observed dof, in the model's layout order. A value may be NaN or infinite
-    /// (a tracking dropout): the loop counts it and predicts without it.
+    /// (a tracking dropout): the loop counts the sample ([`crate::Counters::non_finite`]) and
+    /// predicts without all of it, where `tandem infer` updates on the sample's other values
+    /// (an empty CSV cell is a missing value there).
     pub values: [f32; M],
 }
 

@@ -689,7 +689,18 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         sci(p.phase_velocity_min.to_f64()),
         sci(p.phase_velocity_max.to_f64())
     );
-    let _ = writeln!(s, "gate         {}", p.gate.map_or("off".into(), shortest));
+    // Off, every finite sample is taken in full: one tracker glitch moves the command (a frame
+    // 1000 m off had sent a ur5 joint to 37.6 rad).
+    let _ = writeln!(
+        s,
+        "gate         {}",
+        p.gate.map_or(
+            "off (every finite sample is taken in full, a tracker glitch too: for a robot, train \
+             with `[filter] gate`, e.g. 100)"
+                .into(),
+            shortest
+        )
+    );
     let _ = writeln!(s, "fusion       {}", fusion_key(p.fusion));
     let _ = writeln!(s, "seed         {}", p.seed);
     let _ = writeln!(

@@ -83,6 +83,12 @@ fn inspect_prints_a_huge_gate_or_rate_in_exponent_form_not_in_300_digits() {
         },
     );
     assert_eq!(line(&text, "gate"), "gate         1e300");
+    // A model without a gate is said to take glitches in full.
+    let plain = inspect_ur5(dir.path(), &[]);
+    assert!(
+        line(&plain, "gate").starts_with("gate         off (every finite sample is taken in full"),
+        "{plain}"
+    );
     assert_eq!(line(&text, "rate"), "rate         1e300 Hz");
     assert!(
         text.contains(
