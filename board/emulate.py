@@ -60,7 +60,15 @@ args = cli.parse_args()
 
 FLASH, RAM, SCS = (0x0800_0000, 1 << 20), (0x2000_0000, 128 << 10), (0xE000_E000, 0x1000)
 MAX_INSTRUCTIONS = 2_000_000_000
-TICK_HZ = 120
+def tick_hz():
+    """The image's loop rate: RATE_HZ of board/src/size.rs (120 where it cannot be read)."""
+    size_rs = HERE / "src/size.rs"
+    found = re.search(r"pub const RATE_HZ: u32 = (\d+);",
+                      size_rs.read_text() if size_rs.is_file() else "")
+    return int(found.group(1)) if found else 120
+
+
+TICK_HZ = tick_hz()
 COUNTERS = ["ticks", "commands", "received", "overruns", "stale", "updates", "outliers",
             "non_finite", "rejected", "missing", "held", "late", "command_errors",
             "stop_errors"]
@@ -514,6 +522,10 @@ print(f"stopped at pc 0x{pc:08x} ({'bkpt' if stops else 'crashed' if crash else 
 print(f"status {status} ({STATUS.get(status, '?')}), fault code 0x{word('TANDEM_FAULT'):04x}")
 print("counters " + ", ".join(f"{n} {word('TANDEM_COUNTERS', i)}" for i, n in enumerate(COUNTERS)))
 stack_used, stack_room = painted_stack()
+if crash is not None:
+    # A frame can move sp past painted words without writing them: at a crash, sp is a bound
+    # too (the image's own TANDEM_STACK_USED is 0: it never reached its halt).
+    stack_used = max(stack_used, symbols["_stack_start"][0] - sp)
 print(f"stack_used {word('TANDEM_STACK_USED') or stack_used}")
 written = word("TANDEM_OUTPUT_LEN")
 output = bytes(uc.mem_read(symbols["TANDEM_OUTPUT"][0], 4 * written))

@@ -27,12 +27,32 @@ class Verdict(unittest.TestCase):
         self.assertEqual(NAMES[0x0202], "the model's rate is not the loop's")
         self.assertIn("train with scalar = \"f32\"", describe_fault(0x0103, NAMES))
         self.assertIn("not a code", describe_fault(0x0777, NAMES))
+        self.assertIn("error.rs, which names the codes, not found", describe_fault(0x0111, {}))
 
     def test_a_stack_that_filled_its_region_fails(self):
         # The image still finished and matched: the stack ran into the statics all the same.
         found = problems(run(stack_used=3996, stack_room=3996))
         self.assertEqual(len(found), 1)
-        self.assertIn("used all of its 3996 B", found[0])
+        self.assertIn("used 3996 of its 3996 B", found[0])
+        # Within the margin of the statics: a frame may have skipped the painted words below.
+        found = problems(run(stack_used=2656, stack_room=2680))
+        self.assertEqual(len(found), 1)
+        self.assertIn("within 256 B of the statics", found[0])
+        self.assertEqual(problems(run(stack_used=6400, stack_room=6400 + 256)), [])
+
+    def test_a_corrupt_output_after_a_stack_overrun_does_not_blame_the_file(self):
+        found = problems(run(stack_used=3880, stack_room=3880, output=b"\x00" * 24))
+        self.assertEqual(len(found), 1)
+        self.assertNotIn("make_assets", found[0])
+
+    def test_a_crash_with_sp_below_the_stack_says_it_ran_out(self):
+        # The painted bottom words survived (the high-water scan reads 2656 of 2680 B), but sp
+        # was below the stack's bottom when the run crashed.
+        found = problems(run(status=0, output=b"", crash="Invalid memory write",
+                             pc=0x0800_1234, sp=0x2001_f100, stack_bottom=0x2001_f438,
+                             stack_used=1000, stack_room=2680))
+        self.assertEqual(len(found), 1)
+        self.assertIn("the stack ran out of room", found[0])
 
     def test_a_crash_is_named_with_the_stack_it_had(self):
         found = problems(run(status=0, output=b"", crash="Invalid memory read (UC_ERR_READ_UNMAPPED)",

@@ -45,8 +45,16 @@ def fault_names(text: str) -> dict:
     return names
 
 
+# How close to the statics the stack may come: a frame can move sp past painted words without
+# writing them, so a high-water mark this near the region's bottom may have gone beyond it.
+STACK_MARGIN = 256
+
+
 def describe_fault(code: int, names: dict) -> str:
-    """`0x0111 (dimension mismatch in N: HINT)`."""
+    """`0x0111 (dimension mismatch in N: HINT)`; with no table (`names` empty: error.rs not
+    found beside board/), the code alone."""
+    if not names:
+        return f"0x{code:04x} (firmware-sim/src/error.rs, which names the codes, not found)"
     meaning = names.get(code, "not a code firmware-sim/src/error.rs lists")
     hint = HINTS.get(code)
     return f"0x{code:04x} ({meaning}{': ' + hint if hint else ''})"
@@ -78,17 +86,19 @@ class Run:
 def problems(run: Run) -> list:
     """Every reason the run does not pass, each one sentence; empty when it passes."""
     found = []
-    ran_out = run.stack_room > 0 and run.stack_used >= run.stack_room
+    below = run.crash is not None and run.stack_bottom and run.sp < run.stack_bottom
+    ran_out = below or (run.stack_room > 0 and run.stack_used > run.stack_room - STACK_MARGIN)
     if run.crash is not None:
         where = f"the image crashed at pc 0x{run.pc:08x} with sp 0x{run.sp:08x}: {run.crash}"
-        if ran_out or (run.stack_bottom and run.sp < run.stack_bottom):
+        if ran_out:
             where += (f"; the stack ran out of room (the {run.stack_room} B between the statics "
                       f"and the top of RAM): make the recording or the model smaller")
         found.append(where)
     elif ran_out:
-        found.append(f"the stack used all of its {run.stack_room} B (between the statics and "
-                     f"the top of RAM) and has run into the statics below it: the figures of "
-                     f"this run are not to be trusted; make the recording or the model smaller")
+        found.append(f"the stack used {run.stack_used} of its {run.stack_room} B (between the "
+                     f"statics and the top of RAM), within {STACK_MARGIN} B of the statics or "
+                     f"into them: the figures of this run are not to be trusted; make the "
+                     f"recording or the model smaller")
     if run.crash is None:
         if run.status == 2:
             found.append("the firmware refused the model at boot and stopped in the safe "
@@ -102,7 +112,8 @@ def problems(run: Run) -> list:
         found.append(f"no {run.expected_name} to compare TANDEM_OUTPUT with: make_assets writes "
                      "it beside model.tdm and recording.f32 (cargo run -p tandem-firmware-sim "
                      "--example make_assets -- DIR --model MODEL.tdm --recording RECORDING.f32)")
-    elif run.status == 1 and run.crash is None and run.output != run.expected:
+    elif run.status == 1 and run.crash is None and run.output != run.expected and not ran_out:
+        # (After a stack that ran into the statics the output is corrupt whatever the file.)
         found.append(f"TANDEM_OUTPUT ({len(run.output) // 4} values) is not {run.expected_name} "
                      f"({len(run.expected) // 4} values) bit for bit: was {run.expected_name} "
                      "written by make_assets for this model and recording?")

@@ -1,8 +1,8 @@
 //! The tandem firmware image for a Cortex-M4F (`thumbv7em-none-eabihf`, STM32F4-class memory
 //! map): from reset it decodes the model in flash into static storage, replays the recording in
-//! flash through the firmware loop of `tandem-firmware-sim` at 120 Hz of virtual time, writes
-//! every fused joint command into `TANDEM_OUTPUT`, and stops at a `bkpt`. README.md lists the
-//! symbols an emulator or debugger reads.
+//! flash through the firmware loop of `tandem-firmware-sim` at RATE_HZ (`size.rs`: 120 Hz) of
+//! virtual time, writes every fused joint command into `TANDEM_OUTPUT`, and stops at a `bkpt`.
+//! README.md lists the symbols an emulator or debugger reads.
 #![no_std]
 #![no_main]
 

@@ -558,7 +558,11 @@ mod tests {
         assert_eq!(replay.counters.commands, 30);
         assert_eq!(replay.commands.len(), 30 * JOINTS);
         let refused = super::replay(&model, &rows[..30 * M], 120).err().unwrap();
-        assert!(refused.contains("at 120 Hz"), "{refused}");
+        // The rate refusal itself, not the words of the wrapper round any fault.
+        assert!(
+            refused.contains("model trained at 100 Hz, the loop runs at 120 Hz"),
+            "{refused}"
+        );
     }
 
     /// A model of another size is refused with every size that differs and the file to set

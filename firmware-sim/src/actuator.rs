@@ -11,10 +11,11 @@ use tandem_core::Estimate;
 ///   the position target per joint, `var()` its variance, in the units of the training demos'
 ///   joint columns (radians and rad² for the shipped datasets), [`Actuator::JOINTS`] of each,
 ///   always finite but not bounded: a model trained without `[filter] gate` takes a tracker
-///   glitch in full (crate docs, Embedding), so clamp to the joints' range here. It must not block past the tick (queue the command to the drives).
-///   It returns an [`ActuatorError`] when the drives did not take the command (a bus error, a
-///   drive in fault): the loop counts it ([`crate::Counters::command_errors`]), reports the
-///   first of each stretch ([`crate::Event::CommandFailed`]), stops the robot after
+///   glitch in full (crate docs, Embedding), so clamp to the joints' range here. It must not
+///   block past the tick (queue the command to the drives). It returns an [`ActuatorError`]
+///   when the drives did not take the command (a bus error, a drive in fault): the loop counts
+///   it ([`crate::Counters::command_errors`]), reports the first of each stretch
+///   ([`crate::Event::CommandFailed`]), stops the robot after
 ///   [`crate::Config::stop_after_refused_commands`] in a row, and commands again the next tick.
 /// - [`Actuator::stop`] brings every joint to a controlled stop and holds it there until the next
 ///   command. The loop calls it when it has no safe command to send (a model refused at boot, a

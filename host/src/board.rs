@@ -116,14 +116,27 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
                 (RAM_BYTES - total) / (4 * joints)
             )
         } else {
-            // The largest E whose storage fits with the rest of the image.
+            // The largest E whose storage fits with the rest of the image, and what it leaves
+            // the replay image's record of the commands.
             let fixed = OTHER_RAM_BYTES + deeper + 4 * needs.m * needs.n;
             let largest = RAM_BYTES.saturating_sub(fixed) / (4 * (needs.n + needs.m));
-            format!(
-                "more than the board's {} KiB: train fewer members (`ensemble`: at most {largest} \
-                 fit at this N) or basis functions",
-                RAM_BYTES / 1024
-            )
+            if largest < 2 {
+                format!(
+                    "more than the board's {} KiB even at the fewest members (2): N = {} is too \
+                     long a state for it; train fewer basis functions or spaces",
+                    RAM_BYTES / 1024,
+                    needs.n
+                )
+            } else {
+                let left = RAM_BYTES - fixed - 4 * largest * (needs.n + needs.m);
+                format!(
+                    "more than the board's {} KiB: train fewer members (`ensemble`: at most \
+                     {largest} fit at this N, leaving the replay image room for about {} \
+                     recorded samples) or basis functions",
+                    RAM_BYTES / 1024,
+                    left / (4 * joints)
+                )
+            }
         };
         let recording = if needs.m == M {
             String::new()

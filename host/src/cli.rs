@@ -134,7 +134,8 @@ pub fn infer(
         {
             return Err(Error::Output {
                 path: path.to_path_buf(),
-                message: "--recording is an output of --out too; give another file".into(),
+                message: "--recording is also --out (or its forecast file); give another file"
+                    .into(),
             });
         }
     }

@@ -896,7 +896,11 @@ fn infer_writes_the_board_recording_in_the_models_column_order() {
         "in.csv",
         &["--recording", "o.csv", "--out", "o.csv"],
     );
-    assert_fails(&out, 1, &["o.csv: --recording is an output of --out too"]);
+    assert_fails(
+        &out,
+        1,
+        &["o.csv: --recording is also --out (or its forecast file); give another file"],
+    );
 }
 
 /// A gate that rejects most samples gets a warning: the filter then runs mostly open loop

@@ -202,7 +202,7 @@ fn inspect_names_the_largest_ensemble_the_board_has_room_for() {
     let verdict = text.split_once("board image").unwrap().1;
     // E = 190: 4·(190·158 + 190·3 + 3·158) + 6,476 = 130,732 B of 131,072; E = 191 is over.
     assert!(
-        verdict.contains("more than the board's 128 KiB: train fewer members (`ensemble`: at most 190 fit at this N)"),
+        verdict.contains("more than the board's 128 KiB: train fewer members (`ensemble`: at most 190 fit at this N, leaving the replay image room for about 14 recorded samples)"),
         "{text}"
     );
 }
