@@ -63,11 +63,20 @@ pub fn train(config: &Config, demos_dir: &Path, out: &Path) -> Result<String> {
         model.m(),
         config.scalar
     );
+    // The names in a column as wide as the longest (`baton-orientation` had pushed its row's
+    // figures out of line).
+    let width = config
+        .spaces
+        .iter()
+        .map(|sp| sp.name.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(12);
     for (space, res) in config.spaces.iter().zip(&model.residual) {
         let rms: Vec<String> = res.iter().map(|r| format!("{:.3e}", r.sqrt())).collect();
         let _ = writeln!(
             s,
-            "fit rms    {:<12} {} ({})",
+            "fit rms    {:<width$} {} ({})",
             space.name,
             rms.join(" "),
             space.role
@@ -1044,14 +1053,9 @@ pub fn demo(dir: &Path, demos: usize) -> Result<String> {
     let config = Config::built_in("ur5")?;
     let data = crate::datasets::generate_sized("ur5", crate::datasets::DEFAULT_SEED, demos)
         .map_err(|e| Error::Usage(e.to_string()))?;
-    let eval = crate::eval::evaluate(
-        &config,
-        "ur5 (generated)",
-        &data.train,
-        &data.test,
-        false,
-        &|_| {},
-    )?;
+    // Named as `tandem eval --config ur5` names it, the generator's seed included.
+    let dataset = format!("ur5 (generated, seed {})", crate::datasets::DEFAULT_SEED);
+    let eval = crate::eval::evaluate(&config, &dataset, &data.train, &data.test, false, &|_| {})?;
     let mut s = crate::eval::table(&eval);
     let replay = crate::firmware::replay_report(&config, &data.train, &data.test)?;
     s.push_str(&replay);

@@ -903,6 +903,41 @@ fn infer_writes_the_board_recording_in_the_models_column_order() {
     );
 }
 
+/// `tandem train`'s fit rms rows keep their figures in one column whatever the spaces' names
+/// (a name past 12 characters had pushed its row out of line).
+#[test]
+fn train_aligns_the_fit_rms_rows_to_the_longest_space_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let folder = dir.path().join("demos");
+    std::fs::create_dir_all(&folder).unwrap();
+    for (i, rows) in reaches(5, 30).iter().enumerate() {
+        write_xy(&folder.join(format!("d{i}.csv")), rows);
+    }
+    let config = XY_CONFIG.replace("name = \"tool\"", "name = \"tool-orientation\"");
+    std::fs::write(dir.path().join("long.toml"), config).unwrap();
+    let out = tandem_in(
+        dir.path(),
+        &[
+            "train",
+            "--config",
+            "long.toml",
+            "--demos",
+            "demos",
+            "--out",
+            "m.tdm",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    let at: Vec<usize> = text
+        .lines()
+        .filter(|l| l.starts_with("fit rms"))
+        .map(|l| l.find(char::is_numeric).unwrap())
+        .collect();
+    assert_eq!(at.len(), 2, "{text}");
+    assert_eq!(at[0], at[1], "{text}");
+}
+
 /// A gate that rejects most samples gets a warning: the filter then runs mostly open loop
 /// (it had said nothing with 60 % of a demo gated).
 #[test]

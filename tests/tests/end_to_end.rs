@@ -185,6 +185,11 @@ fn demo_runs_at_reduced_size_and_writes_the_report() {
         text.contains("fusion") && text.contains("bit-identical"),
         "{text}"
     );
+    // The dataset as `tandem eval --config ur5` names it (it had said only "ur5 (generated)").
+    assert!(
+        text.starts_with("dataset: ur5 (generated, seed 2023)\n"),
+        "{text}"
+    );
     let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
     for figure in [
         "observed.svg",
