@@ -132,6 +132,15 @@ fn infer_xy(dir: &Path, input: &str, more: &[&str]) -> Output {
     tandem_in(dir, &args)
 }
 
+/// Writes `demos/d{i}.csv` for each of `demos` (rows of `x,y`) into `dir`.
+fn write_demos(dir: &Path, demos: &[Vec<(f64, f64)>]) {
+    let folder = dir.join("demos");
+    std::fs::create_dir_all(&folder).unwrap();
+    for (i, rows) in demos.iter().enumerate() {
+        write_xy(&folder.join(format!("d{i}.csv")), rows);
+    }
+}
+
 fn write_xy(path: &Path, rows: &[(f64, f64)]) {
     let mut text = String::from("x,y\n");
     for (x, y) in rows {
@@ -807,10 +816,7 @@ fn a_failed_write_to_stdout_names_stdout() {
     };
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();
-    std::fs::create_dir_all(dir.path().join("demos")).unwrap();
-    for (i, rows) in reaches(5, 30).iter().enumerate() {
-        write_xy(&dir.path().join(format!("demos/d{i}.csv")), rows);
-    }
+    write_demos(dir.path(), &reaches(5, 30));
     let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
         .args([
             "train", "--config", "xy.toml", "--demos", "demos", "--out", "m.tdm",
@@ -908,11 +914,7 @@ fn infer_writes_the_board_recording_in_the_models_column_order() {
 #[test]
 fn train_aligns_the_fit_rms_rows_to_the_longest_space_name() {
     let dir = tempfile::tempdir().unwrap();
-    let folder = dir.path().join("demos");
-    std::fs::create_dir_all(&folder).unwrap();
-    for (i, rows) in reaches(5, 30).iter().enumerate() {
-        write_xy(&folder.join(format!("d{i}.csv")), rows);
-    }
+    write_demos(dir.path(), &reaches(5, 30));
     let config = XY_CONFIG.replace("name = \"tool\"", "name = \"tool-orientation\"");
     std::fs::write(dir.path().join("long.toml"), config).unwrap();
     let out = tandem_in(
@@ -943,11 +945,7 @@ fn train_aligns_the_fit_rms_rows_to_the_longest_space_name() {
 #[test]
 fn infer_warns_when_the_gate_rejects_most_samples() {
     let dir = tempfile::tempdir().unwrap();
-    let folder = dir.path().join("demos");
-    std::fs::create_dir_all(&folder).unwrap();
-    for (i, rows) in reaches(5, 60).iter().enumerate() {
-        write_xy(&folder.join(format!("d{i}.csv")), rows);
-    }
+    write_demos(dir.path(), &reaches(5, 60));
     for (gate, warned) in [("0.01", true), ("100", false)] {
         let config = format!("{XY_CONFIG}\n[filter]\ngate = {gate}\n");
         std::fs::write(dir.path().join("gated.toml"), config).unwrap();
