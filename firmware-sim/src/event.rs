@@ -57,6 +57,15 @@ pub enum Event {
         /// The actuator's code ([`crate::ActuatorError`]).
         code: u16,
     },
+    /// [`crate::Config::stop_after_refused_commands`] commands in a row were refused, so the
+    /// robot was asked to stop ([`crate::Actuator::stop`]; a refused stop is then
+    /// [`Event::StopFailed`]). The loop commands again the next tick.
+    StoppedAfterRefusals {
+        /// Tick of the refusal that stopped it.
+        tick: u32,
+        /// Refusals in a row.
+        refused: u16,
+    },
     /// The actuator did not take a stop ([`crate::Actuator::stop`] returned an error): the
     /// first of a stretch of them (each counted in [`crate::Counters::stop_errors`]). The loop
     /// asks for the stop again every tick that sends no command, until the drives take it or
@@ -105,6 +114,7 @@ impl LogSink for FmtLog {
             Event::Booted { .. } => info!("tandem: {:?}", event),
             Event::Fault(_) => error!("tandem: {:?}, safe state: no commands", event),
             Event::StopFailed { .. } => error!("tandem: {:?}, the robot may not be stopped", event),
+            Event::StoppedAfterRefusals { .. } => error!("tandem: {:?}, robot stopped", event),
             _ => warn!("tandem: {:?}", event),
         }
     }

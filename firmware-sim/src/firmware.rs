@@ -414,9 +414,14 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
                 code: error.0,
             });
         }
-        if u32::from(self.config.stop_after_refused_commands) == self.refused_for
-            || self.stop_pending
-        {
+        let limit = self.config.stop_after_refused_commands;
+        if u32::from(limit) == self.refused_for {
+            devices.log.event(&Event::StoppedAfterRefusals {
+                tick,
+                refused: limit,
+            });
+        }
+        if u32::from(limit) == self.refused_for || self.stop_pending {
             self.stop(tick, devices);
         }
     }

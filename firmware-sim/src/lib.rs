@@ -22,7 +22,7 @@
 //!   with [`Config::hold_when_silent`] the robot also stops until samples come again. A command
 //!   the actuator does not take ([`ActuatorError`]) is counted and reported
 //!   ([`Event::CommandFailed`]), and [`Config::stop_after_refused_commands`] in a row stop the
-//!   robot. A stop the actuator does not take is counted and reported ([`Event::StopFailed`])
+//!   robot ([`Event::StoppedAfterRefusals`]). A stop the actuator does not take is counted and reported ([`Event::StopFailed`])
 //!   and asked for again every tick without a command until it is taken. The schedule is fixed
 //!   at boot and a stall is caught up tick by tick ([`Firmware::tick`]). A model that does not
 //!   decode, has other sizes than the firmware was built for, or was trained at another rate

@@ -107,8 +107,20 @@ fn refused_commands_are_counted_reported_once_a_stretch_and_stop_the_robot() {
             code: 0x2a
         }]
     );
-    // Stopped once, right after the third refusal in a row (the 8th call, tick 7).
+    // Stopped once, right after the third refusal in a row (the 8th call, tick 7), and said so
+    // (a log reader had seen only the first refusal, not that the robot was stopped).
     assert_eq!(actuator.stops, [8]);
+    let stopped: Vec<&Event> = events
+        .iter()
+        .filter(|e| matches!(e, Event::StoppedAfterRefusals { .. }))
+        .collect();
+    assert_eq!(
+        stopped,
+        [&Event::StoppedAfterRefusals {
+            tick: 7,
+            refused: 3
+        }]
+    );
 
     // Two stretches: each reported; a stretch shorter than three does not stop the robot.
     let (actuator, events, _, errors) = run(3..5, Config::default(), 20);
