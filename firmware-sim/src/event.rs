@@ -23,7 +23,9 @@ pub enum Event {
         /// Tick during which it happened.
         tick: u32,
     },
-    /// A sample held a NaN or an infinity: the tick predicted without it.
+    /// A sample held a NaN or an infinity: the tick predicted without it. The first of a
+    /// stretch of them, which a finite sample ends (each is counted in
+    /// [`crate::Counters::non_finite`]).
     NonFinite {
         /// Tick that took the sample.
         tick: u32,

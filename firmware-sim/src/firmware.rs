@@ -164,6 +164,8 @@ pub struct Firmware<'s, const N: usize, const E: usize, const M: usize, const Q:
     heard_us: u64,
     /// Whether the current silence has been reported.
     silence_reported: bool,
+    /// Whether a non-finite sample has been reported since the last finite one.
+    non_finite_reported: bool,
     /// Commands in a row the actuator did not take.
     refused_for: u32,
     /// Whether the last stop asked for was not taken (and no command has been since): each
@@ -204,6 +206,7 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             silent_for: 0,
             heard_us: boot_us,
             silence_reported: false,
+            non_finite_reported: false,
             refused_for: 0,
             stop_pending: false,
         };
@@ -278,10 +281,17 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
                 Err(tandem_core::Error::NonFinite { dof }) => {
                     usable = false;
                     bump(&mut counters.non_finite);
-                    devices.log.event(&Event::NonFinite { tick: k, dof });
+                    // The first of a stretch (a dropout is many ticks; each is counted).
+                    if !self.non_finite_reported {
+                        devices.log.event(&Event::NonFinite { tick: k, dof });
+                        self.non_finite_reported = true;
+                    }
                     filter.step(None)
                 }
-                other => other,
+                other => {
+                    self.non_finite_reported = false;
+                    other
+                }
             },
         };
         let output = match result {

@@ -169,6 +169,31 @@ fn a_non_finite_sample_is_counted_and_leaves_the_state_as_a_missing_one_would() 
     assert_balanced(&nan);
 }
 
+/// A tracker dropout of many NaN samples is reported once (each counted), and again after a
+/// finite sample (every tick of it had been an event: 190 of them for a 1.6 s dropout).
+#[test]
+fn non_finite_samples_are_reported_once_a_stretch() {
+    let ticks = recording_len() as u32;
+    let mut rows = recording();
+    for k in (50..60).chain(70..72) {
+        rows[k * M] = f32::NAN;
+    }
+    let run = replay(MODEL, sensor(&rows), ticks);
+    assert_eq!(run.counters.non_finite, 12);
+    let reported: Vec<&Event> = run
+        .events
+        .iter()
+        .filter(|e| matches!(e, Event::NonFinite { .. }))
+        .collect();
+    assert_eq!(
+        reported,
+        [
+            &Event::NonFinite { tick: 50, dof: 0 },
+            &Event::NonFinite { tick: 70, dof: 0 }
+        ]
+    );
+}
+
 #[test]
 fn a_late_tick_is_counted_and_the_loop_catches_up() {
     let rows = recording();
