@@ -542,6 +542,7 @@ if expected is not None and not same:
             print(f"  first difference at value {i // 4}: {got!r} vs {want!r}")
             break
 largest_step = None
+budget_unchecked = False
 
 def function_at(addr, scopes):
     """The innermost tandem_core function (inlined or not) whose code holds `addr`, else the
@@ -639,12 +640,14 @@ if not args.no_count and crash is None:
         largest_step = worst
     else:
         print("  Filter::step not found (no DWARF, no symbol): no count per step")
+        budget_unchecked = True
 
 found = problems(Run(status=status, fault=word("TANDEM_FAULT"), stack_used=stack_used,
                      stack_room=stack_room, output=output, expected=expected,
                      expected_name=str(args.expected), crash=crash, pc=pc, sp=sp,
                      stack_bottom=symbols["_stack_end"][0], largest_step=largest_step,
                      budget=args.budget if args.deny_over_budget else None,
+                     budget_unchecked=budget_unchecked,
                      fault_names=fault_names(ERROR_RS.read_text()) if ERROR_RS.is_file() else {}))
 for problem in found:
     print(f"error: {problem}")

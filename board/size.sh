@@ -178,9 +178,13 @@ def quoted_figures():
         quoted[name] = numbers if len(numbers) > 1 else numbers[0]
     return quoted
 
-if check is not None and (stack is None or step_max is None):
+if check is not None and stack is None:
     # As --deny-over-budget: without the unicorn package there is nothing to compare.
     print("figures host/src/board.rs quotes: not checked (no emulated run: install unicorn)")
+elif check is not None and step_max is None:
+    # The run went, but found no step to count (it had passed as "no emulated run").
+    sys.exit("error: figures host/src/board.rs quotes not checked: the emulated run counted no "
+             "filter step (emulate.py's lines above say why)")
 elif check is not None:
     q = quoted_figures()
     full = check == "full"

@@ -80,6 +80,14 @@ class Verdict(unittest.TestCase):
         self.assertEqual(len(found), 1)
         self.assertIn("not expected.f32 (6 values) bit for bit", found[0])
 
+    def test_a_budget_that_could_not_be_checked_fails(self):
+        # No Filter::step in the image's DWARF or symbols (an inlining that merged it away): the
+        # run had passed --deny-over-budget with no step counted at all.
+        found = problems(run(budget=300_000, budget_unchecked=True))
+        self.assertEqual(len(found), 1)
+        self.assertIn("the budget could not be checked", found[0])
+        self.assertEqual(problems(run(budget_unchecked=True)), [])
+
     def test_over_budget_fails_only_when_asked(self):
         self.assertEqual(problems(run(largest_step=431_025)), [])
         found = problems(run(largest_step=431_025, budget=300_000))

@@ -80,6 +80,8 @@ class Run:
     # The largest step's instructions and the budget, when --deny-over-budget asked.
     largest_step: Optional[int] = None
     budget: Optional[int] = None
+    # The count found no filter step to judge (no DWARF ranges or symbol for it).
+    budget_unchecked: bool = False
     fault_names: dict = field(default_factory=dict)
 
 
@@ -117,6 +119,10 @@ def problems(run: Run) -> list:
         found.append(f"TANDEM_OUTPUT ({len(run.output) // 4} values) is not {run.expected_name} "
                      f"({len(run.expected) // 4} values) bit for bit: was {run.expected_name} "
                      "written by make_assets for this model and recording?")
+    if run.budget is not None and run.budget_unchecked:
+        found.append("no filter step was found in the image (no DWARF ranges or symbol for "
+                     "tandem_core::filter::Filter::step): the budget could not be checked "
+                     "(--deny-over-budget)")
     if run.largest_step is not None and run.budget is not None and run.largest_step > run.budget:
         found.append(f"the largest filter step, {run.largest_step:,} instructions, is over the "
                      f"budget of {run.budget:,} (--deny-over-budget)")
