@@ -1,8 +1,9 @@
 //! The filter step at the DESIGN.md §8 reference sizes, f32 and f64, on models trained from
-//! the built-in datasets. Each group reports the `handwriting` size as the baseline it is
-//! measured against in the same run (criterion's ratio: compare the lines of one group).
+//! the built-in datasets: criterion's lines per size and scalar, then a table of the same steps
+//! timed in one pass, as ratios to this run's `handwriting` f32 step (the baseline) and f64 to
+//! f32.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, BenchmarkId, Criterion};
 use std::hint::black_box;
 use tandem_core::Real;
 use tandem_host::{HostFilter, Model};
@@ -53,5 +54,66 @@ fn steps(c: &mut Criterion) {
     bench_scalar::<f64>(c, "f64", &models);
 }
 
+/// One replay's median step of `model` in scalar `T`, µs: the rows stepped in turn from a fresh
+/// filter, `PASSES` times, each pass's mean per step.
+fn median_step<T: Real>(model: &Model, rows: &[Vec<f64>]) -> f64 {
+    const PASSES: usize = 41;
+    let rows: Vec<Vec<T>> = rows
+        .iter()
+        .map(|r| r.iter().map(|&v| T::from_f64(v)).collect())
+        .collect();
+    let mut per_step = Vec::with_capacity(PASSES);
+    for _ in 0..PASSES {
+        let mut filter = model.filter::<T>().expect("filter");
+        let start = std::time::Instant::now();
+        for row in &rows {
+            black_box(filter.step(Some(black_box(row))).ok());
+        }
+        per_step.push(start.elapsed().as_secs_f64() * 1e6 / rows.len().max(1) as f64);
+    }
+    tandem_host::metrics::median(&mut per_step)
+}
+
+/// The same steps timed again in one pass over the sizes, printed as ratios to this run's
+/// `handwriting` f32 step (the baseline) and f64 to f32: criterion's lines give each size's
+/// own figures, this table the ratios the issue asks a bench to report.
+fn ratios() {
+    let models: Vec<(&str, Model, Vec<Vec<f64>>)> = ["handwriting", "ur5", "iiwa"]
+        .into_iter()
+        .map(|name| {
+            let (m, r) = model(name);
+            (name, m, r)
+        })
+        .collect();
+    let times: Vec<(f64, f64)> = models
+        .iter()
+        .map(|(_, m, r)| (median_step::<f32>(m, r), median_step::<f64>(m, r)))
+        .collect();
+    let base = times.first().map_or(f64::NAN, |t| t.0);
+    println!("\nsame-run ratios (baseline: handwriting f32, {base:.2} µs)");
+    println!(
+        "{:<12} {:>14} {:>9} {:>9} {:>9} {:>8}",
+        "size", "N, E, M", "f32 µs", "f64 µs", "f32/base", "f64/f32"
+    );
+    for ((name, m, _), (t32, t64)) in models.iter().zip(&times) {
+        println!(
+            "{:<12} {:>14} {:>9.2} {:>9.2} {:>9.2} {:>8.2}",
+            name,
+            format!("{}, {}, {}", m.n(), m.e(), m.m()),
+            t32,
+            t64,
+            t32 / base,
+            t64 / t32
+        );
+    }
+}
+
 criterion_group!(benches, steps);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    ratios();
+    criterion::Criterion::default()
+        .configure_from_args()
+        .final_summary();
+}
