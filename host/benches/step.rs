@@ -42,14 +42,19 @@ fn bench_scalar<T: Real>(c: &mut Criterion, scalar: &str, models: &[(&str, Model
     group.finish();
 }
 
-fn steps(c: &mut Criterion) {
-    let models: Vec<(&str, Model, Vec<Vec<f64>>)> = ["handwriting", "ur5", "iiwa"]
+/// The three reference sizes' models and rows, `handwriting` (the baseline) first.
+fn reference_models() -> Vec<(&'static str, Model, Vec<Vec<f64>>)> {
+    ["handwriting", "ur5", "iiwa"]
         .into_iter()
         .map(|name| {
             let (m, r) = model(name);
             (name, m, r)
         })
-        .collect();
+        .collect()
+}
+
+fn steps(c: &mut Criterion) {
+    let models = reference_models();
     bench_scalar::<f32>(c, "f32", &models);
     bench_scalar::<f64>(c, "f64", &models);
 }
@@ -78,13 +83,7 @@ fn median_step<T: Real>(model: &Model, rows: &[Vec<f64>]) -> f64 {
 /// `handwriting` f32 step (the baseline) and f64 to f32: criterion's lines give each size's
 /// own figures, this table the ratios the issue asks a bench to report.
 fn ratios() {
-    let models: Vec<(&str, Model, Vec<Vec<f64>>)> = ["handwriting", "ur5", "iiwa"]
-        .into_iter()
-        .map(|name| {
-            let (m, r) = model(name);
-            (name, m, r)
-        })
-        .collect();
+    let models = reference_models();
     let times: Vec<(f64, f64)> = models
         .iter()
         .map(|(_, m, r)| (median_step::<f32>(m, r), median_step::<f64>(m, r)))
