@@ -639,7 +639,8 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         .map(|(g, space)| {
             let names = meta.and_then(|m| m.spaces.get(g));
             [
-                names.map_or(format!("space {g}"), |n| n.name.clone()),
+                // Counted from 1, as the config's errors count spaces.
+                names.map_or(format!("space {}", g + 1), |n| n.name.clone()),
                 role_key(space.role).to_string(),
                 format!(
                     "{} × {} basis (width {}, centres {}..{}{})",

@@ -128,7 +128,8 @@ impl Metadata {
         for (g, (space, names)) in layout.spaces.iter().zip(&self.spaces).enumerate() {
             if names.columns.len() != usize::from(space.dofs) {
                 return Err(format!(
-                    "space {g} (`{}`) names {}, the model's space has {}",
+                    "space {} (`{}`) names {}, the model's space has {}",
+                    g + 1,
                     names.name,
                     count(names.columns.len(), "column"),
                     count(usize::from(space.dofs), "dof")
@@ -447,7 +448,7 @@ mod tests {
         meta.spaces[1].columns.pop();
         assert_eq!(
             meta.check(&layout),
-            Err("space 1 (`baton`) names 2 columns, the model's space has 3 dofs".into())
+            Err("space 2 (`baton`) names 2 columns, the model's space has 3 dofs".into())
         );
         meta.spaces.pop();
         assert_eq!(
@@ -464,7 +465,7 @@ mod tests {
         one.spaces[0].columns.truncate(1);
         assert_eq!(
             meta.check(&crate::train::layout(&one)),
-            Err("space 0 (`taker`) names 3 columns, the model's space has 1 dof".into())
+            Err("space 1 (`taker`) names 3 columns, the model's space has 1 dof".into())
         );
     }
 

@@ -224,6 +224,31 @@ fn inspect_says_a_model_without_a_joint_space_cannot_drive_the_board() {
     assert!(verdict.contains("no joint space"), "{text}");
 }
 
+/// A model file without names (written by tandem-core alone) lists its spaces counted from 1,
+/// as the config's errors count them (it had said `space 0`).
+#[test]
+fn inspect_counts_unnamed_spaces_from_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 6).unwrap();
+    let model = train::train(&data.train, &Config::built_in("ur5").unwrap()).unwrap();
+    let params: tandem_core::Params<f32> = model.params.cast();
+    let ensemble: Vec<f32> = model.ensemble.iter().map(|&v| v as f32).collect();
+    let mut bytes = vec![0u8; tandem_core::model::encoded_len(&params).unwrap()];
+    let len = tandem_core::model::encode(&params, &ensemble, &mut bytes).unwrap();
+    bytes.truncate(len);
+    let path = dir.path().join("bare.tdm");
+    std::fs::write(&path, bytes).unwrap();
+    let text = cli::inspect(&path).unwrap();
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("space")).collect();
+    assert_eq!(rows.len(), 3, "{text}");
+    for (k, row) in rows.iter().enumerate() {
+        assert!(
+            row.split_whitespace().nth(2) == Some(&(k + 1).to_string()),
+            "{row}\n{text}"
+        );
+    }
+}
+
 /// The board's sizes as `inspect` knows them are those `board/` is built with.
 #[test]
 fn the_board_sizes_inspect_checks_against_are_the_board_images() {
