@@ -32,6 +32,11 @@ pub struct Figures {
     /// The same protocol's phase figure: |t/T − δ̂| after feeding sample t − 1, averaged alike.
     #[serde(default)]
     pub forecast_phase_mae: Option<f64>,
+    /// Joint MAE of the LMO-mapped estimate alone (eq. 33, [`Trace::mapped`]), for the filter
+    /// methods of a config with an LMO: the map's own accuracy, which the fused command hides
+    /// where the fusion weighs it little (its variance large).
+    #[serde(default)]
+    pub mapped_joint_mae: Option<f64>,
     /// [`Figures::forecast_rmse`] pooled: the mean over every (t, demo) pair at once, so that a
     /// demo weighs by its length (the mean per demo weighs every demo alike). The protocol's
     /// text, "averaged over all t, all test demos", can be read either way.
@@ -55,6 +60,9 @@ pub struct Trace {
     pub task: Vec<Vec<f64>>,
     /// Joint-space estimate (the command) per sample.
     pub joint: Vec<Vec<f64>>,
+    /// The LMO-mapped joint estimate ξ^J* = L ξ^T (eq. 33) per sample, for a filter with an
+    /// LMO: what the fusion weighs against the filter's own joint estimate.
+    pub mapped: Vec<Vec<f64>>,
 }
 
 /// Everything `tandem eval` computes.
@@ -132,6 +140,7 @@ struct Averages {
     phase_mae: Vec<f64>,
     forecast_rmse: Vec<f64>,
     forecast_phase_mae: Vec<f64>,
+    mapped_joint_mae: Vec<f64>,
     /// Every forecast's figures of every demo, for the pooled means.
     forecast_rmse_all: Vec<f64>,
     forecast_phase_all: Vec<f64>,
@@ -216,6 +225,10 @@ impl Averages {
                 self.joint_mae.push(m);
                 self.joint_rmse.push(r);
             }
+            if !trace.mapped.is_empty() {
+                self.mapped_joint_mae
+                    .push(errors(&trace.mapped, truth, true).0);
+            }
         }
         let command = if trace.joint.is_empty() {
             &trace.task
@@ -259,6 +272,7 @@ impl Averages {
                 phase_mae: mean(&self.phase_mae),
                 forecast_rmse: mean(&self.forecast_rmse),
                 forecast_phase_mae: mean(&self.forecast_phase_mae),
+                mapped_joint_mae: mean(&self.mapped_joint_mae),
                 forecast_rmse_pooled: mean(&self.forecast_rmse_all),
                 forecast_phase_mae_pooled: mean(&self.forecast_phase_all),
                 step_us: median(&mut self.step_us),
@@ -324,6 +338,11 @@ fn run_filter<T: Real>(
             trace
                 .joint
                 .push(joint.mean().iter().map(|v| v.to_f64()).collect());
+        }
+        if !out.mapped.is_empty() {
+            trace
+                .mapped
+                .push(out.mapped.mean().iter().map(|v| v.to_f64()).collect());
         }
         // intprim protocol: after feeding sample k (= t − 1), the remaining T − t samples on
         // T − t phases from δ̂ to 1, index by index against x[t..T]; the phase against t/T.
@@ -728,6 +747,7 @@ fn run_kinematic(
             phase_sd: Vec::new(),
             task: trace.task.clone(),
             joint,
+            mapped: Vec::new(),
         };
         avg.add_trace(&kin, s);
         if i == 0 {
@@ -779,6 +799,7 @@ pub fn mean_trajectory(model: &Model, t: usize) -> Trace {
         phase_sd: Vec::new(),
         task: layout.task().map(space_traj).unwrap_or_default(),
         joint: layout.joint().map(space_traj).unwrap_or_default(),
+        mapped: Vec::new(),
     }
 }
 

@@ -2,8 +2,8 @@
 //!
 //! In a figure every series has its own colour; the truth is black, thin and drawn last, on top.
 //! Series whose lines would be drawn on the same pixels are drawn once and named together
-//! (`enkf = fusion`: the same values; `a ≈ b`: within half a pixel of each other at the
-//! figure's scale), so that no line hides another.
+//! (`enkf = fusion`: the same values; `a ≈ b`: within a pixel of each other at the figure's
+//! scale), so that no line hides another.
 
 use crate::{datasets, eval::Evaluation, io::write_atomic, Config, Error, Result};
 use plotters::prelude::*;
@@ -58,6 +58,33 @@ const COLOURS: [RGBColor; 12] = [
 
 /// Height of the plotting area in pixels, about: the scale at which two lines coincide.
 const PLOT_HEIGHT_PX: f64 = 280.0;
+
+/// Each method's own colour, the same in every figure (they had gone by a series' place in its
+/// figure, so that `ekf` was red in one and orange in the next).
+const METHOD_COLOURS: [(&str, usize); 12] = [
+    ("fusion", 0),
+    ("ip-task", 1),
+    ("enkf", 2),
+    ("ekf", 3),
+    ("ip-joint", 4),
+    ("kinematic", 5),
+    ("fusion-o1", 6),
+    ("mean", 7),
+    ("fusion-o3", 8),
+    ("fusion-o4", 9),
+    ("fusion-o5", 10),
+    ("fusion-o2", 11),
+];
+
+/// The colour of a series drawing `names`: the first method's own, else the `i`-th of `n`
+/// distinct colours (columns, in the observed figure).
+fn series_colour(names: &[String], i: usize, n: usize) -> RGBColor {
+    names
+        .iter()
+        .find_map(|name| METHOD_COLOURS.iter().find(|(m, _)| m == name))
+        .and_then(|&(_, k)| COLOURS.get(k).copied())
+        .unwrap_or_else(|| colour(i, n))
+}
 
 /// The `i`-th of `n` distinct colours.
 fn colour(i: usize, n: usize) -> RGBColor {
@@ -154,10 +181,10 @@ fn merge_coinciding(series: Vec<Series>, tol: f64) -> Vec<Series> {
     out
 }
 
-/// Decimals for the y ticks of a span: those of plotters' own step (0.1 for a span of 0.85,
-/// 0.02 for 0.11).
+/// Decimals for the y ticks of a span: enough for plotters' own step, which can be as fine as a
+/// tenth of the span (0.005 for 0.055); one digit more than needed at worst, never one short.
 fn tick_decimals(span: f64) -> usize {
-    let step = span / 5.0;
+    let step = span / 10.0;
     if !(step.is_finite() && step > 0.0) {
         return 1;
     }
@@ -259,7 +286,9 @@ fn line_chart(
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
     let pad = ((y1 - y0) * 0.05).max(1e-9);
-    let series = merge_coinciding(series, (y1 - y0 + 2.0 * pad) / PLOT_HEIGHT_PX / 2.0);
+    // Within a pixel: half a pixel had left enkf and fusion (1 px apart at most, 0.15 px on
+    // average) as two lines, the one hidden under the other.
+    let series = merge_coinciding(series, (y1 - y0 + 2.0 * pad) / PLOT_HEIGHT_PX);
     // The truth last, on top.
     let (truth, methods): (Vec<Series>, Vec<Series>) = series.into_iter().partition(|s| s.truth);
     let n = methods.len();
@@ -287,7 +316,7 @@ fn line_chart(
         let styled = methods
             .iter()
             .enumerate()
-            .map(|(i, s)| (s, colour(i, n), 2))
+            .map(|(i, s)| (s, series_colour(&s.names, i, n), 2))
             .chain(truth.iter().map(|s| (s, BLACK, 1)));
         for (s, c, width) in styled {
             let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(finite).collect();
@@ -308,9 +337,11 @@ fn line_chart(
                 chart
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                     .map_err(|e| err(&e))?;
+                // The bounds thin and light: at the estimate's width they had read as three
+                // lines per method.
                 for bound in [upper, lower] {
                     chart
-                        .draw_series(LineSeries::new(bound, c.mix(0.6).stroke_width(2)))
+                        .draw_series(LineSeries::new(bound, c.mix(0.45).stroke_width(1)))
                         .map_err(|e| err(&e))?;
                 }
                 banded = true;
@@ -384,11 +415,11 @@ fn bar_chart(path: &Path, title: &str, y_label: &str, bars: &[(String, f64)]) ->
             .draw()
             .map_err(|e| err(&e))?;
         chart
-            .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
+            .draw_series(bars.iter().enumerate().map(|(i, (name, v))| {
                 let x = i as f64;
                 Rectangle::new(
                     [(x + 0.15, 0.0), (x + 0.85, *v)],
-                    colour(i, bars.len()).filled(),
+                    series_colour(std::slice::from_ref(name), i, bars.len()).filled(),
                 )
             }))
             .map_err(|e| err(&e))?;
@@ -488,8 +519,8 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
     let _ = writeln!(
         md,
         "In a figure's legend `a = b` names methods whose lines are the same values, drawn \
-         once; `a ≈ b` lines within half a pixel of each other. The truth is the thin black \
-         line.\n"
+         once; `a ≈ b` lines within a pixel of each other. The truth is the thin black \
+         line. A ±2σ band is drawn as a light fill with thin edges about its estimate.\n"
     );
     let mut written: Vec<&str> = vec!["report.md"];
     let mut figure =
@@ -629,21 +660,23 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
         figure(
             file,
             &format!(
-                "Command error in {name} space (MAE per dof, {unit}) against the fraction of \
-                 the demo observed, for the methods commanding that space"
+                "Command error in {name} space (MAE per dof, {unit}) in each tenth of the \
+                 demo, averaged over the test demos, for the methods commanding that space (the \
+                 filtered error there, each sample's command against its truth)"
             ),
             &|p| {
                 line_chart(
                     p,
-                    &format!("{name}-space command error vs fraction observed"),
-                    "fraction observed",
+                    &format!("{name}-space command error by tenth of the demo"),
+                    "fraction of the demo (centre of each tenth)",
                     &format!("{name} MAE per dof ({unit})"),
                     fraction.clone(),
                 )
             },
         )?;
     }
-    let orders: Vec<(f64, f64)> = (1..=5)
+    // Each LMO order's fusion run: its fused command's joint MAE and its LMO map's alone.
+    let by_order: Vec<(f64, &crate::eval::Figures)> = (1..=5)
         .filter_map(|o| {
             let key = format!("fusion-o{o}");
             let m = eval.methods.get(&key).or_else(|| {
@@ -651,8 +684,16 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
                     .get("fusion")
                     .filter(|_| !eval.methods.contains_key(&key))
             })?;
-            Some((o as f64, m.joint_mae?))
+            Some((o as f64, m))
         })
+        .collect();
+    let orders: Vec<(f64, f64)> = by_order
+        .iter()
+        .filter_map(|(o, m)| Some((*o, m.joint_mae?)))
+        .collect();
+    let mapped: Vec<(f64, f64)> = by_order
+        .iter()
+        .filter_map(|(o, m)| Some((*o, m.mapped_joint_mae?)))
         .collect();
     if orders.len() > 1 {
         let mut s = Vec::new();
@@ -660,13 +701,18 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
             s.push(Series::new("kinematic", vec![(1.0, k), (5.0, k)]));
         }
         s.push(Series::new("fusion", orders));
+        if mapped.len() > 1 {
+            s.push(Series::new("LMO map alone (ξ^J*, eq. 33)", mapped));
+        }
         let unit = eval.config.as_ref().map_or_else(
             || "units of the data".into(),
             |c| space_unit(c, Role::Joint),
         );
         figure(
             "lmo-order.svg",
-            "Joint MAE against the LMO order (paper Fig. 7)",
+            "Joint MAE against the LMO order: the fused command and the LMO map alone (the \
+             paper's Fig. 7 maps through an EKF; the fusion weighs the map by its variance, so a \
+             poor map moves the command little)",
             &|p| {
                 line_chart(
                     p,
@@ -724,14 +770,42 @@ mod tests {
         legend_corner(&series, (0.0, 1.0), (0.0, 1.0))
     }
 
+    /// A method keeps its colour from figure to figure, whatever else the figure draws.
+    #[test]
+    fn a_method_has_one_colour_in_every_figure() {
+        let ekf = |others: &[&str]| {
+            let names: Vec<String> = others.iter().map(|s| s.to_string()).collect();
+            let at = names.iter().position(|n| n == "ekf").unwrap();
+            series_colour(&names[at..=at], at, names.len())
+        };
+        let alone = ekf(&["ekf"]);
+        assert_eq!(ekf(&["mean", "ekf", "enkf"]), alone);
+        assert_eq!(ekf(&["enkf", "fusion", "ip-task", "ekf"]), alone);
+        // A merged line takes its first method's; columns go by their place.
+        let merged = ["kinematic".to_string(), "enkf".to_string()];
+        assert_eq!(
+            series_colour(&merged, 0, 3),
+            series_colour(&merged[..1], 5, 9)
+        );
+        assert_eq!(series_colour(&["obj_x".to_string()], 1, 3), colour(1, 3));
+        // Every method's colour is its own.
+        let mut seen: Vec<usize> = METHOD_COLOURS.iter().map(|&(_, k)| k).collect();
+        seen.sort_unstable();
+        seen.dedup();
+        assert_eq!(seen.len(), METHOD_COLOURS.len());
+    }
+
     #[test]
     fn tick_labels_never_sign_zero() {
         assert_eq!(tick(-1e-17, 1), "0.0");
         assert_eq!(tick(-0.04, 1), "0.0");
         assert_eq!(tick(-0.1, 1), "-0.1");
         assert_eq!(tick(0.25, 2), "0.25");
-        assert_eq!(tick_decimals(0.8), 1);
+        assert_eq!(tick_decimals(0.8), 2);
         assert_eq!(tick_decimals(0.11), 2);
+        // plotters steps a span of 0.055 by 0.005: three decimals (two had labelled the ticks
+        // 0.01, 0.01, 0.01, 0.02 in the handover report).
+        assert_eq!(tick_decimals(0.055), 3);
         assert_eq!(tick_decimals(8.0), 1);
         assert_eq!(tick_decimals(0.011), 3);
     }

@@ -139,6 +139,23 @@ fn model_file_round_trips_bit_for_bit_and_detects_damage() {
     );
 }
 
+/// The LMO map's own accuracy is scored next to the fused command's: on ur5 it is far worse
+/// than the command (the fusion weighs it little), which the LMO-order figure had hidden by
+/// plotting only the fused command (flat over the orders).
+#[test]
+fn eval_scores_the_lmo_map_alone_next_to_the_fused_command() {
+    let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 12).unwrap();
+    let config = Config::built_in("ur5").unwrap();
+    let eval =
+        tandem_host::eval::evaluate(&config, "t", &data.train, &data.test, false, &|_| {}).unwrap();
+    let fusion = &eval.methods["fusion"];
+    let (command, mapped) = (fusion.joint_mae.unwrap(), fusion.mapped_joint_mae.unwrap());
+    assert!(mapped > 3.0 * command, "map {mapped} vs command {command}");
+    // Methods without an LMO map have none.
+    assert_eq!(eval.methods["ekf"].mapped_joint_mae, None);
+    assert_eq!(eval.methods["mean"].mapped_joint_mae, None);
+}
+
 #[test]
 fn firmware_replay_tracks_the_joints_and_matches_the_host_bit_for_bit() {
     let data = datasets::generate_sized("ur5", datasets::DEFAULT_SEED, 20).unwrap();
