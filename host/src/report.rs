@@ -496,6 +496,66 @@ pub fn check_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// What the report's figures were made from, and what the baselines' figures are: for a reader
+/// who wants to reproduce them or to weigh a margin over a baseline.
+fn setup(eval: &Evaluation) -> String {
+    let mut s = String::from("How these figures were made:\n\n");
+    if let Some(c) = &eval.config {
+        let _ = writeln!(
+            s,
+            "- config `{}`: filter seed {}, scalar {}, ensemble {}, LMO {}; the table \
+             averages over every test demo, the figures of one sample after another show the \
+             first test demo{}",
+            markdown_text(&c.name),
+            c.seed,
+            c.scalar,
+            c.ensemble
+                .map_or("one member per training demo".to_string(), |e| e
+                    .to_string()),
+            c.lmo
+                .as_ref()
+                .map_or("none".to_string(), |l| format!("order {}", l.order)),
+            eval.first_test.as_ref().map_or(String::new(), |d| format!(
+                " (`{}`)",
+                markdown_text(&d.name)
+            ))
+        );
+    }
+    let has = |m: &str| eval.methods.contains_key(m);
+    if has("ip-task") || has("ip-joint") {
+        let _ = writeln!(
+            s,
+            "- `ip-task`, `ip-joint`: the interaction-primitive baseline conditions its \
+             weights every {} samples (its phase every sample); where its phase estimate \
+             stays at 0 (the phase figure), its margin to the filters is that of a failed \
+             phase estimate",
+            crate::eval::IP_STRIDE
+        );
+    }
+    if has("kinematic") {
+        let _ = writeln!(
+            s,
+            "- `kinematic`: the EnKF's task estimate mapped through the arm's Jacobian (its \
+             position rows), starting from the EnKF's first joint estimate; its time per step \
+             is the map's alone, not the EnKF's that feeds it"
+        );
+    }
+    if has("fusion") {
+        let _ = writeln!(
+            s,
+            "- `fusion` weighs the LMO map (`mapped_joint_mae` in the JSON) against the EnKF's \
+             joint estimate by their variances: where the map's variance is large the fused \
+             command is the EnKF's (the LMO-order figure draws both)"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "- time per step: the filters' and the EKF's median over every step; the IP's and \
+         the kinematic map's the median over the test demos of each demo's mean per step\n"
+    );
+    s
+}
+
 /// Writes `report.md` and its SVG figures into `dir` (created if missing); returns the path of
 /// the Markdown file. The files of [`FILES`] this run does not write are removed from `dir`,
 /// and no other file is touched.
@@ -513,6 +573,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
         eval.dataset
     );
     let _ = writeln!(md, "```\n{}```\n", crate::eval::table(eval));
+    let _ = writeln!(md, "{}", setup(eval));
     if !extra.is_empty() {
         let _ = writeln!(md, "{extra}\n");
     }

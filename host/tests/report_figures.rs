@@ -162,6 +162,26 @@ fn the_phase_spread_is_a_band_with_both_bounds() {
     }
 }
 
+/// The report says what its figures were made from (config, seeds, E, LMO order, which demo
+/// the per-sample figures show) and what the baselines' figures are (it had said only "the
+/// `ur5` test split").
+#[test]
+fn the_report_says_how_its_figures_were_made() {
+    let (eval, dir) = ur5_report();
+    let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    let demo = &eval.first_test.as_ref().unwrap().name;
+    for part in [
+        "How these figures were made",
+        "config `ur5`: filter seed 2023, scalar f32, ensemble 45, LMO order 2",
+        &format!("show the first test demo (`{demo}`)"),
+        "conditions its weights every 4 samples",
+        "its time per step is the map's alone",
+        "`mapped_joint_mae` in the JSON",
+    ] {
+        assert!(report.contains(part), "`{part}` not in:\n{report}");
+    }
+}
+
 #[test]
 fn an_error_axis_holds_one_space_and_names_its_unit() {
     let (eval, dir) = ur5_report();
