@@ -32,6 +32,11 @@ pub struct Figures {
     /// The same protocol's phase figure: |t/T − δ̂| after feeding sample t − 1, averaged alike.
     #[serde(default)]
     pub forecast_phase_mae: Option<f64>,
+    /// Share of the test samples whose true phase k/(T−1) lies within the method's ±2σ phase
+    /// band (0.95 for a calibrated Gaussian), averaged over the test demos; for the methods
+    /// with a phase variance.
+    #[serde(default)]
+    pub phase_band_coverage: Option<f64>,
     /// Joint MAE of the LMO-mapped estimate alone (eq. 33, [`Trace::mapped`]), for the filter
     /// methods of a config with an LMO: the map's own accuracy, which the fused command hides
     /// where the fusion weighs it little (its variance large).
@@ -141,6 +146,7 @@ struct Averages {
     forecast_rmse: Vec<f64>,
     forecast_phase_mae: Vec<f64>,
     mapped_joint_mae: Vec<f64>,
+    phase_band_coverage: Vec<f64>,
     /// Every forecast's figures of every demo, for the pooled means.
     forecast_rmse_all: Vec<f64>,
     forecast_phase_all: Vec<f64>,
@@ -254,6 +260,16 @@ impl Averages {
                 .map(|(k, p)| (p - crate::train::phase_of(k, t)).abs())
                 .sum();
             self.phase_mae.push(e / t as f64);
+            // Only for a phase with a variance (the IP's is a point estimate).
+            if trace.phase_sd.len() == t && trace.phase_sd.iter().any(|&v| v > 0.0) {
+                let inside = (0..t)
+                    .filter(|&k| {
+                        (trace.phase[k] - crate::train::phase_of(k, t)).abs()
+                            <= 2.0 * trace.phase_sd[k]
+                    })
+                    .count();
+                self.phase_band_coverage.push(inside as f64 / t as f64);
+            }
         }
     }
 
@@ -273,6 +289,7 @@ impl Averages {
                 forecast_rmse: mean(&self.forecast_rmse),
                 forecast_phase_mae: mean(&self.forecast_phase_mae),
                 mapped_joint_mae: mean(&self.mapped_joint_mae),
+                phase_band_coverage: mean(&self.phase_band_coverage),
                 forecast_rmse_pooled: mean(&self.forecast_rmse_all),
                 forecast_phase_mae_pooled: mean(&self.forecast_phase_all),
                 step_us: median(&mut self.step_us),

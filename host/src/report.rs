@@ -540,6 +540,20 @@ fn setup(eval: &Evaluation) -> String {
              is the map's alone, not the EnKF's that feeds it"
         );
     }
+    let coverage: Vec<String> = eval
+        .methods
+        .iter()
+        .filter_map(|(m, f)| Some(format!("{m} {:.0} %", 100.0 * f.phase_band_coverage?)))
+        .collect();
+    if !coverage.is_empty() {
+        let _ = writeln!(
+            s,
+            "- the ±2σ phase bands hold the true phase k/(T−1) on {} of the test samples, \
+             where a calibrated Gaussian's would hold 95 %: below that, the band is \
+             overconfident",
+            coverage.join(", ")
+        );
+    }
     if has("fusion") {
         let _ = writeln!(
             s,
@@ -550,8 +564,8 @@ fn setup(eval: &Evaluation) -> String {
     }
     let _ = writeln!(
         s,
-        "- time per step: the filters' and the EKF's median over every step; the IP's and \
-         the kinematic map's the median over the test demos of each demo's mean per step\n"
+        "- time per step: the median over every test step; for the IP and the kinematic map \
+         each step is its demo's mean (they are timed a demo at a time)\n"
     );
     s
 }

@@ -177,9 +177,15 @@ fn the_report_says_how_its_figures_were_made() {
         "conditions its weights every 4 samples",
         "its time per step is the map's alone",
         "`mapped_joint_mae` in the JSON",
+        "the ±2σ phase bands hold the true phase",
     ] {
         assert!(report.contains(part), "`{part}` not in:\n{report}");
     }
+    // A share for the filters, none for the IP's point estimate of the phase.
+    let cover = |m: &str| eval.methods[m].phase_band_coverage;
+    assert!(cover("enkf").is_some_and(|c| (0.0..=1.0).contains(&c)));
+    assert!(cover("ekf").is_some());
+    assert_eq!(cover("ip-task"), None);
 }
 
 #[test]
