@@ -457,6 +457,23 @@ fn space_unit(config: &Config, role: Role) -> String {
     units.join(" and ")
 }
 
+/// The y label of a figure of one column of a `role` space's first column: `q1 (rad)`, or
+/// `ee_x (units of ee_x)` where the dataset does not say (they had read `value`).
+fn first_column_label(config: &Config, role: Role) -> Option<String> {
+    let column = config
+        .spaces
+        .iter()
+        .zip(config.roles())
+        .find(|(_, r)| *r == role)
+        .and_then(|(s, _)| s.columns.first())?;
+    let unit = config
+        .dataset
+        .as_deref()
+        .and_then(|d| datasets::unit(d, column))
+        .map_or_else(|| format!("units of {column}"), str::to_string);
+    Some(format!("{column} ({unit})"))
+}
+
 /// `text` as Markdown shows it: the punctuation that Markdown reads (a tag's `<`, a table's `|`,
 /// a link's `]`, emphasis) escaped with `\`, so that a column named `y<1>|z` reads as named.
 fn markdown_text(text: &str) -> String {
@@ -638,7 +655,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
                             p,
                             "observed",
                             "fraction of the demo",
-                            "value",
+                            &format!("value ({})", space_unit(config, Role::Observed)),
                             observed.clone(),
                         )
                     },
@@ -663,6 +680,12 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
                 }
             }
             series.push(Series::truth(over_time(&truth)));
+            let role = if joint { Role::Joint } else { Role::Task };
+            let y_label = eval
+                .config
+                .as_ref()
+                .and_then(|c| first_column_label(c, role))
+                .unwrap_or_else(|| "value".into());
             figure(
                 file,
                 &format!("First {name} dof of the first test demo: truth and each method"),
@@ -671,7 +694,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
                         p,
                         &format!("{name} space, first dof"),
                         "fraction of the demo",
-                        "value",
+                        &y_label,
                         series.clone(),
                     )
                 },

@@ -162,6 +162,24 @@ fn the_phase_spread_is_a_band_with_both_bounds() {
     }
 }
 
+/// The per-sample figures name their column and unit on the y axis (they had read `value`).
+#[test]
+fn the_per_sample_figures_name_their_column_and_unit() {
+    let (_, dir) = ur5_report();
+    for (name, label) in [
+        ("task.svg", "ee_x (m)"),
+        ("trajectory.svg", "q1 (rad)"),
+        ("observed.svg", "value (m)"),
+    ] {
+        let f = figure(dir.path(), name);
+        assert!(
+            f.texts.iter().any(|t| t == label),
+            "{name}: no `{label}` among {:?}",
+            f.texts
+        );
+    }
+}
+
 /// The report says what its figures were made from (config, seeds, E, LMO order, which demo
 /// the per-sample figures show) and what the baselines' figures are (it had said only "the
 /// `ur5` test split").
