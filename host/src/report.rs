@@ -587,6 +587,94 @@ fn setup(eval: &Evaluation) -> String {
     s
 }
 
+/// The paper's claims this evaluation can test, each with the figure measured here and whether
+/// it holds on these data: a reader should not have to work them out from the table.
+fn against_the_paper(eval: &Evaluation) -> String {
+    let get =
+        |m: &str, f: fn(&crate::eval::Figures) -> Option<f64>| eval.methods.get(m).and_then(f);
+    let verdict = |holds: bool| if holds { "holds" } else { "does not hold" };
+    let mut lines = Vec::new();
+    // Abstract and §7: fusion's error over the single-space IP's, more than 33 % lower.
+    for (space, ip, f) in [
+        (
+            "joint",
+            "ip-joint",
+            (|f: &crate::eval::Figures| f.joint_mae) as fn(&_) -> _,
+        ),
+        ("task", "ip-task", |f: &crate::eval::Figures| f.task_mae),
+    ] {
+        if let (Some(ours), Some(theirs)) = (get("fusion", f), get(ip, f)) {
+            let cut = 1.0 - ours / theirs;
+            lines.push(format!(
+                "- fusion's {space} MAE more than 33 % below the IP's (abstract, §7): {:.0} % \
+                 below ({ours:.4} against {theirs:.4}): {}",
+                100.0 * cut,
+                verdict(cut > 0.33)
+            ));
+        }
+    }
+    // §6.3: the EnKF better than the EKF, the two overall similar (in the command's space).
+    let both = |f: fn(&crate::eval::Figures) -> Option<f64>| get("enkf", f).zip(get("ekf", f));
+    let command = both(|f| f.joint_mae)
+        .map(|p| ("joint", p))
+        .or_else(|| both(|f| f.task_mae).map(|p| ("task", p)));
+    if let Some((space, (enkf, ekf))) = command {
+        lines.push(format!(
+            "- the EnKF's {space} MAE below the EKF's (§6.3): {enkf:.4} against {ekf:.4}: {}",
+            verdict(enkf < ekf)
+        ));
+    }
+    // §6.2, with the LMO map itself (the paper maps through an EKF): order 2 about 20 % above
+    // the kinematic map, and 33 % below order 1.
+    let mapped = |o: u8| {
+        let key = format!("fusion-o{o}");
+        eval.methods
+            .get(&key)
+            .or_else(|| {
+                let order = eval.config.as_ref()?.lmo.as_ref()?.order;
+                (order == o).then(|| eval.methods.get("fusion")).flatten()
+            })
+            .and_then(|f| f.mapped_joint_mae)
+    };
+    if let (Some(o2), Some(kin)) = (mapped(2), get("kinematic", |f| f.joint_mae)) {
+        lines.push(format!(
+            "- the order-2 LMO map's joint MAE close to the kinematic map's, 20 % above it \
+             (§6.2, through an EKF): {o2:.4} against {kin:.4}, {:+.0} %: {}",
+            100.0 * (o2 / kin - 1.0),
+            if o2 <= 1.5 * kin {
+                "holds (within 50 %)"
+            } else {
+                "does not hold (not within 50 %)"
+            }
+        ));
+    }
+    if let (Some(o1), Some(o2)) = (mapped(1), mapped(2)) {
+        let cut = 1.0 - o2 / o1;
+        lines.push(format!(
+            "- order 2's LMO map 33 % below order 1's in joint MAE (§6.2): {:.0} % below \
+             ({o2:.4} against {o1:.4}): {}",
+            100.0 * cut,
+            verdict(cut >= 0.33)
+        ));
+    }
+    // Table 5: the EnKF step 54.87 % faster than the EKF's.
+    if let (Some(enkf), Some(ekf)) = (get("enkf", |f| f.step_us), get("ekf", |f| f.step_us)) {
+        lines.push(format!(
+            "- the EnKF step faster than the EKF's, by 54.87 % in the paper (Table 5): {:.1}× \
+             faster here ({enkf:.2} against {ekf:.2} µs): {}",
+            ekf / enkf,
+            verdict(enkf < ekf)
+        ));
+    }
+    if lines.is_empty() {
+        return String::new();
+    }
+    format!(
+        "Against the paper (Li et al. 2023), on these data:\n\n{}\n",
+        lines.join("\n")
+    )
+}
+
 /// Writes `report.md` and its SVG figures into `dir` (created if missing); returns the path of
 /// the Markdown file. The files of [`FILES`] this run does not write are removed from `dir`,
 /// and no other file is touched.
@@ -605,6 +693,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
     );
     let _ = writeln!(md, "```\n{}```\n", crate::eval::table(eval));
     let _ = writeln!(md, "{}", setup(eval));
+    let _ = writeln!(md, "{}", against_the_paper(eval));
     if !extra.is_empty() {
         let _ = writeln!(md, "{extra}\n");
     }

@@ -162,6 +162,38 @@ fn the_phase_spread_is_a_band_with_both_bounds() {
     }
 }
 
+/// The report weighs the paper's claims it can test against its own figures, each with a
+/// verdict (the reader had been left to work them out from the table).
+#[test]
+fn the_report_tests_the_papers_claims() {
+    let (eval, dir) = ur5_report();
+    let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    let section = report
+        .split_once("Against the paper")
+        .map(|(_, rest)| rest.split("\n\n").nth(1).unwrap_or(""))
+        .unwrap_or_else(|| panic!("no section in:\n{report}"));
+    let joint = section
+        .lines()
+        .find(|l| l.starts_with("- fusion's joint MAE more than 33 % below the IP's"))
+        .unwrap_or_else(|| panic!("{section}"));
+    let cut = 1.0
+        - eval.methods["fusion"].joint_mae.unwrap() / eval.methods["ip-joint"].joint_mae.unwrap();
+    assert!(
+        joint.ends_with(if cut > 0.33 {
+            ": holds"
+        } else {
+            ": does not hold"
+        }),
+        "{joint} (cut {cut})"
+    );
+    for claim in [
+        "the EnKF's joint MAE below the EKF's",
+        "the EnKF step faster than the EKF's",
+    ] {
+        assert!(section.contains(claim), "`{claim}` not in:\n{section}");
+    }
+}
+
 /// The per-sample figures name their column and unit on the y axis (they had read `value`).
 #[test]
 fn the_per_sample_figures_name_their_column_and_unit() {
