@@ -116,7 +116,7 @@ impl LogSink for FmtLog {
             Event::Booted { .. } => info!("tandem: {:?}", event),
             Event::Fault(_) => error!("tandem: {:?}, safe state: no commands", event),
             Event::StopFailed { .. } => error!("tandem: {:?}, the robot may not be stopped", event),
-            Event::StoppedAfterRefusals { .. } => error!("tandem: {:?}, robot stopped", event),
+            Event::StoppedAfterRefusals { .. } => error!("tandem: {:?}, stop asked", event),
             _ => warn!("tandem: {:?}", event),
         }
     }

@@ -76,11 +76,23 @@ const METHOD_COLOURS: [(&str, usize); 12] = [
     ("fusion-o2", 11),
 ];
 
-/// The colour of a series drawing `names`: the first method's own, else the `i`-th of `n`
-/// distinct colours (columns, in the observed figure).
+/// The LMO-order figure's line of the LMO map alone, and its colour (no method's).
+const LMO_MAP_LINE: &str = "LMO map alone (ξ^J*, eq. 33)";
+const LMO_MAP_COLOUR: RGBColor = RGBColor(0, 128, 128);
+
+/// The colour of a series drawing `names`: that of its key method (the first of [`FOCUS`] among
+/// them, the line drawn on top: `enkf ≈ fusion` is fusion's colour), else the first method's
+/// own, else the `i`-th of `n` distinct colours (columns, in the observed figure).
 fn series_colour(names: &[String], i: usize, n: usize) -> RGBColor {
-    names
+    if names.iter().any(|n| n == LMO_MAP_LINE) {
+        return LMO_MAP_COLOUR;
+    }
+    let key = FOCUS
         .iter()
+        .find(|m| names.iter().any(|n| n == *m))
+        .map(|m| m.to_string());
+    key.iter()
+        .chain(names)
         .find_map(|name| METHOD_COLOURS.iter().find(|(m, _)| m == name))
         .and_then(|&(_, k)| COLOURS.get(k).copied())
         .unwrap_or_else(|| colour(i, n))
@@ -539,13 +551,19 @@ fn setup(eval: &Evaluation) -> String {
         );
     }
     let has = |m: &str| eval.methods.contains_key(m);
-    if has("ip-task") || has("ip-joint") {
+    let ips: Vec<String> = ["ip-task", "ip-joint"]
+        .into_iter()
+        .filter(|m| has(m))
+        .map(|m| format!("`{m}`"))
+        .collect();
+    if !ips.is_empty() {
         let _ = writeln!(
             s,
-            "- `ip-task`, `ip-joint`: the interaction-primitive baseline conditions its \
+            "- {}: the interaction-primitive baseline conditions its \
              weights every {} samples (its phase every sample); where its phase estimate \
              stays at 0 (the phase figure), its margin to the filters is that of a failed \
              phase estimate",
+            ips.join(", "),
             crate::eval::IP_STRIDE
         );
     }
@@ -579,12 +597,28 @@ fn setup(eval: &Evaluation) -> String {
              command is the EnKF's (the LMO-order figure draws both)"
         );
     }
+    let per_demo: Vec<&str> = ["ip-task", "ip-joint", "kinematic"]
+        .into_iter()
+        .filter(|m| has(m))
+        .collect();
     let _ = writeln!(
         s,
-        "- time per step: the median over every test step; for the IP and the kinematic map \
-         each step is its demo's mean (they are timed a demo at a time)\n"
+        "- time per step: the median over every test step{}\n",
+        if per_demo.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; for {} each step is its demo's mean (timed a demo at a time)",
+                per_demo.join(", ")
+            )
+        }
     );
     s
+}
+
+/// Whether the evaluation ran the fusion (a config with an LMO).
+fn has_fusion(eval: &Evaluation) -> bool {
+    eval.methods.contains_key("fusion")
 }
 
 /// The paper's claims this evaluation can test, each with the figure measured here and whether
@@ -606,21 +640,30 @@ fn against_the_paper(eval: &Evaluation) -> String {
         if let (Some(ours), Some(theirs)) = (get("fusion", f), get(ip, f)) {
             let cut = 1.0 - ours / theirs;
             lines.push(format!(
-                "- fusion's {space} MAE more than 33 % below the IP's (abstract, §7): {:.0} % \
+                "- fusion's {space} MAE more than 33 % below the IP's (abstract, §7): {:.1} % \
                  below ({ours:.4} against {theirs:.4}): {}",
                 100.0 * cut,
                 verdict(cut > 0.33)
             ));
         }
     }
-    // §6.3: the EnKF better than the EKF, the two overall similar (in the command's space).
-    let both = |f: fn(&crate::eval::Figures) -> Option<f64>| get("enkf", f).zip(get("ekf", f));
+    // §6.3: the EnKF better than the EKF, the two overall similar (in the command's space). Like
+    // with like: the EKF commands its fused estimate where there is an LMO, so the EnKF's is
+    // `fusion`'s then.
+    let ours = if has_fusion(eval) { "fusion" } else { "enkf" };
+    let both = |f: fn(&crate::eval::Figures) -> Option<f64>| get(ours, f).zip(get("ekf", f));
     let command = both(|f| f.joint_mae)
         .map(|p| ("joint", p))
         .or_else(|| both(|f| f.task_mae).map(|p| ("task", p)));
     if let Some((space, (enkf, ekf))) = command {
         lines.push(format!(
-            "- the EnKF's {space} MAE below the EKF's (§6.3): {enkf:.4} against {ekf:.4}: {}",
+            "- the EnKF's {space} MAE below the EKF's (§6.3; `{ours}` against `ekf`, both \
+             commanding {}): {enkf:.4} against {ekf:.4}: {}",
+            if ours == "fusion" {
+                "the fused estimate"
+            } else {
+                "their own estimate"
+            },
             verdict(enkf < ekf)
         ));
     }
@@ -641,7 +684,7 @@ fn against_the_paper(eval: &Evaluation) -> String {
             "- the order-2 LMO map's joint MAE close to the kinematic map's, 20 % above it \
              (§6.2, through an EKF): {o2:.4} against {kin:.4}, {:+.0} %: {}",
             100.0 * (o2 / kin - 1.0),
-            if o2 <= 1.5 * kin {
+            if (o2 / kin - 1.0).abs() <= 0.5 {
                 "holds (within 50 %)"
             } else {
                 "does not hold (not within 50 %)"
@@ -651,7 +694,7 @@ fn against_the_paper(eval: &Evaluation) -> String {
     if let (Some(o1), Some(o2)) = (mapped(1), mapped(2)) {
         let cut = 1.0 - o2 / o1;
         lines.push(format!(
-            "- order 2's LMO map 33 % below order 1's in joint MAE (§6.2): {:.0} % below \
+            "- order 2's LMO map 33 % below order 1's in joint MAE (§6.2): {:.1} % below \
              ({o2:.4} against {o1:.4}): {}",
             100.0 * cut,
             verdict(cut >= 0.33)
@@ -889,7 +932,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
         }
         s.push(Series::new("fusion", orders));
         if mapped.len() > 1 {
-            s.push(Series::new("LMO map alone (ξ^J*, eq. 33)", mapped));
+            s.push(Series::new(LMO_MAP_LINE, mapped));
         }
         let unit = eval.config.as_ref().map_or_else(
             || "units of the data".into(),
@@ -957,6 +1000,60 @@ mod tests {
         legend_corner(&series, (0.0, 1.0), (0.0, 1.0))
     }
 
+    /// The paper's claims on hand-made figures: each verdict and percentage as the figures
+    /// give them, like compared with like.
+    #[test]
+    fn the_papers_claims_are_judged_on_the_figures() {
+        use crate::eval::Figures;
+        let fig = |joint: f64, task: f64, mapped: Option<f64>, us: f64| Figures {
+            joint_mae: Some(joint),
+            task_mae: Some(task),
+            mapped_joint_mae: mapped,
+            step_us: Some(us),
+            ..Figures::default()
+        };
+        let methods = [
+            ("fusion", fig(0.0066, 0.0120, Some(0.20), 4.0)),
+            ("enkf", fig(0.0070, 0.0120, Some(0.20), 4.0)),
+            ("ekf", fig(0.0068, 0.0110, None, 40.0)),
+            ("ip-joint", fig(0.0100, 0.0, None, 10.0)),
+            ("ip-task", fig(0.0, 0.0200, None, 10.0)),
+            ("kinematic", fig(0.1000, 0.0120, None, 1.0)),
+            ("fusion-o1", fig(0.0066, 0.0120, Some(0.40), 4.0)),
+        ]
+        .map(|(m, f)| (m.to_string(), f))
+        .into_iter()
+        .collect();
+        let eval = Evaluation {
+            dataset: "t".into(),
+            methods,
+            traces: Default::default(),
+            error_by_fraction: Default::default(),
+            first_test: None,
+            config: Some(Config::built_in("ur5").unwrap()),
+            skipped: Default::default(),
+        };
+        let text = against_the_paper(&eval);
+        for line in [
+            "- fusion's joint MAE more than 33 % below the IP's (abstract, §7): 34.0 % below \
+             (0.0066 against 0.0100): holds",
+            "- fusion's task MAE more than 33 % below the IP's (abstract, §7): 40.0 % below \
+             (0.0120 against 0.0200): holds",
+            // fusion (fused) against the fused EKF, not the unfused enkf (which is worse).
+            "- the EnKF's joint MAE below the EKF's (§6.3; `fusion` against `ekf`, both \
+             commanding the fused estimate): 0.0066 against 0.0068: holds",
+            "- the order-2 LMO map's joint MAE close to the kinematic map's, 20 % above it \
+             (§6.2, through an EKF): 0.2000 against 0.1000, +100 %: does not hold (not within \
+             50 %)",
+            "- order 2's LMO map 33 % below order 1's in joint MAE (§6.2): 50.0 % below (0.2000 \
+             against 0.4000): holds",
+            "- the EnKF step faster than the EKF's, by 54.87 % in the paper (Table 5): 10.0× \
+             faster here (4.00 against 40.00 µs): holds",
+        ] {
+            assert!(text.contains(line), "`{line}` not in:\n{text}");
+        }
+    }
+
     /// A method keeps its colour from figure to figure, whatever else the figure draws.
     #[test]
     fn a_method_has_one_colour_in_every_figure() {
@@ -968,12 +1065,21 @@ mod tests {
         let alone = ekf(&["ekf"]);
         assert_eq!(ekf(&["mean", "ekf", "enkf"]), alone);
         assert_eq!(ekf(&["enkf", "fusion", "ip-task", "ekf"]), alone);
-        // A merged line takes its first method's; columns go by their place.
+        // A merged line takes its key method's (the first of FOCUS: the line on top), here
+        // enkf's, whatever the order of its names; columns go by their place.
         let merged = ["kinematic".to_string(), "enkf".to_string()];
         assert_eq!(
             series_colour(&merged, 0, 3),
-            series_colour(&merged[..1], 5, 9)
+            series_colour(&merged[1..], 5, 9)
         );
+        let fused = ["enkf".to_string(), "fusion".to_string()];
+        assert_eq!(
+            series_colour(&fused, 0, 3),
+            series_colour(&fused[1..], 0, 1)
+        );
+        // The LMO map's line has a colour no method has.
+        let map = series_colour(&[LMO_MAP_LINE.to_string()], 2, 3);
+        assert!(COLOURS.iter().all(|&c| c != map));
         assert_eq!(series_colour(&["obj_x".to_string()], 1, 3), colour(1, 3));
         // Every method's colour is its own.
         let mut seen: Vec<usize> = METHOD_COLOURS.iter().map(|&(_, k)| k).collect();
