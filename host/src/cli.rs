@@ -125,11 +125,12 @@ pub fn infer(
     stdout: &mut dyn Write,
 ) -> Result<Vec<String>> {
     let (out, forecast_at) = (outputs.out, outputs.forecast);
+    // What no output file may be.
+    let inputs = [
+        Input::new(input, "the input demo"),
+        Input::new(model, "the model file"),
+    ];
     if let Some(path) = outputs.recording {
-        let inputs = [
-            Input::new(input, "the input demo"),
-            Input::new(model, "the model file"),
-        ];
         refuse_input(path, "--recording", "file", &inputs)?;
         check_out_file(path, "the recording")?;
         let others = [
@@ -149,10 +150,6 @@ pub fn infer(
         }
     }
     if let Some(path) = out {
-        let inputs = [
-            Input::new(input, "the input demo"),
-            Input::new(model, "the model file"),
-        ];
         refuse_input(path, "--out", "file", &inputs)?;
         check_out_file(path, "the outputs")?;
         if forecast_at.is_some() {
