@@ -616,6 +616,20 @@ fn setup(eval: &Evaluation) -> String {
     s
 }
 
+/// The fusion run of LMO order `o`: `fusion-o{o}`, or else `fusion` itself where that is the
+/// config's own order (the sweep runs the other orders only) or no config says its order.
+fn order_figures(eval: &Evaluation, o: u8) -> Option<&crate::eval::Figures> {
+    let key = format!("fusion-o{o}");
+    eval.methods.get(&key).or_else(|| {
+        let own = eval
+            .config
+            .as_ref()
+            .and_then(|c| c.lmo.as_ref())
+            .is_none_or(|l| l.order == o);
+        own.then(|| eval.methods.get("fusion")).flatten()
+    })
+}
+
 /// Whether the evaluation ran the fusion (a config with an LMO).
 fn has_fusion(eval: &Evaluation) -> bool {
     eval.methods.contains_key("fusion")
@@ -669,16 +683,7 @@ fn against_the_paper(eval: &Evaluation) -> String {
     }
     // §6.2, with the LMO map itself (the paper maps through an EKF): order 2 about 20 % above
     // the kinematic map, and 33 % below order 1.
-    let mapped = |o: u8| {
-        let key = format!("fusion-o{o}");
-        eval.methods
-            .get(&key)
-            .or_else(|| {
-                let order = eval.config.as_ref()?.lmo.as_ref()?.order;
-                (order == o).then(|| eval.methods.get("fusion")).flatten()
-            })
-            .and_then(|f| f.mapped_joint_mae)
-    };
+    let mapped = |o: u8| order_figures(eval, o).and_then(|f| f.mapped_joint_mae);
     if let (Some(o2), Some(kin)) = (mapped(2), get("kinematic", |f| f.joint_mae)) {
         lines.push(format!(
             "- the order-2 LMO map's joint MAE close to the kinematic map's, 20 % above it \
@@ -907,15 +912,7 @@ pub fn write(eval: &Evaluation, dir: &Path, extra: &str) -> Result<PathBuf> {
     }
     // Each LMO order's fusion run: its fused command's joint MAE and its LMO map's alone.
     let by_order: Vec<(f64, &crate::eval::Figures)> = (1..=5)
-        .filter_map(|o| {
-            let key = format!("fusion-o{o}");
-            let m = eval.methods.get(&key).or_else(|| {
-                eval.methods
-                    .get("fusion")
-                    .filter(|_| !eval.methods.contains_key(&key))
-            })?;
-            Some((o as f64, m))
-        })
+        .filter_map(|o| Some((f64::from(o), order_figures(eval, o)?)))
         .collect();
     let orders: Vec<(f64, f64)> = by_order
         .iter()
