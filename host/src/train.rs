@@ -615,31 +615,24 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
 /// same in every demo. q and −q are one rotation, but the ensemble averages the demos' values,
 /// so the mean there, and the forecast, are no rotation at all.
 pub fn quaternion_warnings(demos: &[Demo], config: &Config) -> Vec<String> {
+    // Each demo's columns by space and dof, as training read them (by name in every demo).
+    let Ok(cols) = demos
+        .iter()
+        .map(|d| columns(d, config))
+        .collect::<Result<Vec<_>>>()
+    else {
+        return Vec::new();
+    };
     let mut warnings = Vec::new();
-    for space in config.spaces.iter().filter(|s| s.columns.len() == 4) {
-        let at: Option<Vec<usize>> = space
-            .columns
-            .iter()
-            .map(|c| demos.first().and_then(|d| d.column_index(c)))
-            .collect();
-        let Some(at) = at else { continue };
-        // Each demo's rows, as long as every demo holds the columns where the first does.
-        if demos.iter().any(|d| {
-            space
-                .columns
-                .iter()
-                .zip(&at)
-                .any(|(c, &i)| d.column_index(c) != Some(i))
-        }) {
+    for (g, space) in config.spaces.iter().enumerate() {
+        // The space's four columns of every demo, q[demo][component][sample].
+        let q: Vec<&[Vec<f64>]> = cols.iter().map(|c| c.values[g].as_slice()).collect();
+        if space.columns.len() != 4 || q.iter().any(|d| d.len() != 4) {
             continue;
         }
-        let unit = demos.iter().all(|d| {
-            d.samples.iter().all(|r| {
-                let q: Vec<f64> = at
-                    .iter()
-                    .map(|&i| r.get(i).copied().unwrap_or(f64::NAN))
-                    .collect();
-                let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let unit = q.iter().all(|d| {
+            (0..d[0].len()).all(|k| {
+                let norm = d.iter().map(|c| c[k] * c[k]).sum::<f64>().sqrt();
                 !norm.is_finite() || (norm - 1.0).abs() <= 0.01
             })
         }) && demos.iter().any(|d| !d.is_empty());
@@ -648,9 +641,9 @@ pub fn quaternion_warnings(demos: &[Demo], config: &Config) -> Vec<String> {
         }
         // The component largest on average over every demo's rows, and each demo's sign of it.
         let mean_abs = |c: usize| -> f64 {
-            let values: Vec<f64> = demos
+            let values: Vec<f64> = q
                 .iter()
-                .flat_map(|d| d.samples.iter().filter_map(|r| r.get(at[c]).copied()))
+                .flat_map(|d| d[c].iter().copied())
                 .filter(|v| v.is_finite())
                 .collect();
             values.iter().map(|v| v.abs()).sum::<f64>() / values.len().max(1) as f64
@@ -658,40 +651,34 @@ pub fn quaternion_warnings(demos: &[Demo], config: &Config) -> Vec<String> {
         let c = (0..4)
             .max_by(|&a, &b| mean_abs(a).total_cmp(&mean_abs(b)))
             .unwrap_or(0);
-        let sum = |d: &Demo| -> f64 {
-            d.samples
+        let sums: Vec<f64> = q
+            .iter()
+            .map(|d| d[c].iter().filter(|v| v.is_finite()).sum())
+            .collect();
+        let side = |positive: bool| -> Vec<String> {
+            demos
                 .iter()
-                .filter_map(|r| r.get(at[c]).copied())
-                .filter(|v| v.is_finite())
-                .sum()
+                .zip(&sums)
+                .filter(|&(_, &sum)| if positive { sum > 0.0 } else { sum < 0.0 })
+                .map(|(d, _)| d.origin())
+                .collect()
         };
-        let above: Vec<&Demo> = demos.iter().filter(|d| sum(d) > 0.0).collect();
-        let below = demos.iter().filter(|d| sum(d) < 0.0).count();
-        if above.is_empty() || below == 0 {
+        let (above, below) = (side(true), side(false));
+        if above.is_empty() || below.is_empty() {
             continue;
         }
         // The fewer side by name, a few of them.
-        let (fewer, side) = if above.len() <= below {
-            (
-                above.iter().map(|d| d.origin()).collect::<Vec<_>>(),
-                "above",
-            )
+        let (fewer, named) = if above.len() <= below.len() {
+            (&above, "above")
         } else {
-            (
-                demos
-                    .iter()
-                    .filter(|d| sum(d) < 0.0)
-                    .map(|d| d.origin())
-                    .collect(),
-                "below",
-            )
+            (&below, "below")
         };
         let shown: Vec<String> = fewer.iter().take(3).cloned().collect();
         let more = fewer.len().saturating_sub(3);
         let column = &space.columns[c];
         warnings.push(format!(
             "space `{}` ({}): its rows are unit quaternions whose sign differs between demos ({} \
-             of {} have {column} > 0, {below} below 0: {}{} {side}): q and −q are one rotation, \
+             of {} have {column} > 0, {} below 0: {}{} {named}): q and −q are one rotation, \
              but the model averages the demos' values, so its mean and forecast there are no \
              rotation; put every demo in one hemisphere (negate the rows whose {column} is \
              below 0, say) before training",
@@ -699,6 +686,7 @@ pub fn quaternion_warnings(demos: &[Demo], config: &Config) -> Vec<String> {
             space.columns.join(", "),
             above.len(),
             demos.len(),
+            below.len(),
             shown.join(", "),
             if more > 0 {
                 format!(" and {more} more")
