@@ -425,13 +425,14 @@ impl<'s, const N: usize, const E: usize, const M: usize, const Q: usize> Firmwar
             });
         }
         let limit = self.config.stop_after_refused_commands;
-        if u32::from(limit) == self.refused_for {
+        let reached = u32::from(limit) == self.refused_for;
+        if reached {
             devices.log.event(&Event::StoppedAfterRefusals {
                 tick,
                 refused: limit,
             });
         }
-        if u32::from(limit) == self.refused_for || self.stop_pending {
+        if reached || self.stop_pending {
             self.stop(tick, devices);
         }
     }
