@@ -630,8 +630,8 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
 
 /// Calls `member(x, φ_t, φ_j, l)` for every member `x` (N = `n` values each) of `ensemble`,
 /// with the task and joint bases' values at its phase (those of lane `l` of the rows). The
-/// host evaluates them eight members at a time ([`Prepared::eval_lanes`]), the board one member
-/// at a time.
+/// host evaluates them `MEMBER_LANES` (16 or 8) members at a time ([`Prepared::eval_lanes`]),
+/// the board one member at a time.
 #[cfg_attr(not(debug_assertions), inline(always))]
 fn with_bases<T: Real>(
     ensemble: &[T],
@@ -767,10 +767,20 @@ type Rows<T> = [[T; MEMBER_LANES]; MAX_BASIS];
 #[cfg(target_arch = "arm")]
 type Rows<T> = [[T; 1]; MAX_BASIS];
 
-/// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]): eight, one
-/// AVX2 vector of f32, since each step of the walks stores one row for all of them (4 → 8 took
-/// 3 % of the ur5 step's instructions; 16 another 0.3 %).
-#[cfg(not(target_arch = "arm"))]
+/// Members side by side in the host's basis evaluations ([`Prepared::eval_lanes`]): each step of
+/// the walks stores one row for all of them, and each evaluation's fixed part (the nearest
+/// centre, two `exp`s and a division per member, chains of dependent operations) is shared by
+/// the group. Sixteen on a CPU with AVX-512: 0.93× the ur5 and 0.90× the iiwa step time of
+/// eight (session 15, AMD EPYC), for 2 × 4 KiB more of rows on the stack in the estimate
+/// (MAX_BASIS functions × 16 f32 per space; about 28 KiB in all for a replay's loop, against
+/// 8 KiB at eight). Eight elsewhere: one AVX2 vector of f32 (4 → 8 took 3 % of the ur5 step's
+/// instructions); an AVX2-only build (x86-64-v3) ran 1.00× (ur5) and 0.97× (iiwa) at sixteen,
+/// not worth the stack of a target that may be small.
+#[cfg(all(not(target_arch = "arm"), target_feature = "avx512f"))]
+const MEMBER_LANES: usize = 16;
+
+/// See the AVX-512 `MEMBER_LANES`.
+#[cfg(all(not(target_arch = "arm"), not(target_feature = "avx512f")))]
 const MEMBER_LANES: usize = 8;
 
 /// The phases of the members (N = `n` values each) in `chunk`, 0 for the lanes past its end.

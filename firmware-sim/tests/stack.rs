@@ -13,9 +13,13 @@ use tandem_firmware_sim::replay::{Impairments, ManualClock};
 /// side, 64 functions × 8 values per space; unoptimised frames keep every temporary), 8 KiB
 /// optimised (those basis values are on the host's path only; the loop also ran in 6 KiB when
 /// this was last tightened, and the board image, one member at a time, measures 6.1 KiB
-/// itself). Both include the test harness's own use of the thread.
+/// itself). On a CPU with AVX-512 the host takes 16 members side by side (tandem-core's
+/// `MEMBER_LANES`): 32 KiB optimised (28 KiB ran, 26 KiB did not, in session 15), while 40 KiB
+/// still holds unoptimised. All include the test harness's own use of the thread.
 const STACK_BOUND: usize = if cfg!(debug_assertions) {
     40 * 1024
+} else if cfg!(target_feature = "avx512f") {
+    32 * 1024
 } else {
     8 * 1024
 };
