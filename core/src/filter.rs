@@ -1673,8 +1673,6 @@ mod tests {
         }
     }
 
-    /// Both M = 3 passes give, at every N and on either side of the block widths, the bits of
-    /// the plain per-entry sums they are written to reproduce.
     /// A space's dots give each dof the sum over the functions in order, whatever the dof count
     /// (the host's padded vectors of 8 or 16 lanes), for every lane of the basis rows.
     #[test]
@@ -1698,6 +1696,8 @@ mod tests {
         }
     }
 
+    /// Both M = 3 passes give, at every N and on either side of the block widths, the bits of
+    /// the plain per-entry sums they are written to reproduce.
     #[test]
     fn the_blocked_passes_equal_the_per_entry_sums() {
         let e = 7;
