@@ -770,6 +770,59 @@ pub fn eval(
     forecast: bool,
     seed: u64,
 ) -> Result<crate::eval::Evaluation> {
+    eval_at_seeds(config, train_dir, test_dir, forecast, seed, 1)
+}
+
+/// As [`eval`], then the same evaluation again at the `filter_seeds − 1` filter seeds after the
+/// config's (its `seed` + 1, + 2, …; `seed` here is the generated dataset's, which stays), for
+/// [`crate::eval::Evaluation::filter_seeds`] when `filter_seeds` ≥ 2. The figures are those at
+/// the config's seed.
+///
+/// # Errors
+/// As [`eval`].
+pub fn eval_at_seeds(
+    config: &Config,
+    train_dir: Option<&Path>,
+    test_dir: Option<&Path>,
+    forecast: bool,
+    seed: u64,
+    filter_seeds: u32,
+) -> Result<crate::eval::Evaluation> {
+    let (name, train, test) = eval_data(config, train_dir, test_dir, seed)?;
+    let runs = u64::from(filter_seeds.max(1));
+    let bar = progress(8 * runs, "methods");
+    let progress_fn = |m: &str| {
+        bar.set_message(m.to_string());
+        bar.inc(1);
+    };
+    let result = (|| {
+        let mut eval = crate::eval::evaluate(config, &name, &train, &test, forecast, &progress_fn)?;
+        if runs > 1 {
+            let mut others = Vec::new();
+            for i in 1..runs {
+                let mut c = config.clone();
+                c.seed = config.seed.wrapping_add(i);
+                let e = crate::eval::evaluate(&c, &name, &train, &test, forecast, &progress_fn)?;
+                others.push((c.seed, e));
+            }
+            let mut all = vec![(config.seed, &eval)];
+            all.extend(others.iter().map(|(s, e)| (*s, e)));
+            let spread = crate::eval::SeedSpread::of(&all);
+            eval.filter_seeds = Some(spread);
+        }
+        Ok(eval)
+    })();
+    bar.finish_and_clear();
+    result
+}
+
+/// The train and test demos of `tandem eval` and the dataset's name.
+fn eval_data(
+    config: &Config,
+    train_dir: Option<&Path>,
+    test_dir: Option<&Path>,
+    seed: u64,
+) -> Result<(String, Vec<crate::Demo>, Vec<crate::Demo>)> {
     let columns = config.all_columns();
     let read = |dir: &Path| read_folder(dir, &config.npy_columns, &columns);
     let (name, train, test) = match (train_dir, test_dir) {
@@ -830,14 +883,7 @@ pub fn eval(
             )
         }
     };
-    let bar = progress(8, "methods");
-    let progress_fn = |m: &str| {
-        bar.set_message(m.to_string());
-        bar.inc(1);
-    };
-    let result = crate::eval::evaluate(config, &name, &train, &test, forecast, &progress_fn);
-    bar.finish_and_clear();
-    result
+    Ok((name, train, test))
 }
 
 /// A file a command reads, and what it is to the command (`the input demo`): an output path

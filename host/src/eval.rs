@@ -94,6 +94,93 @@ pub struct Evaluation {
     /// no task / joint space, the kinematic map of a robot dataset when the model's spaces do
     /// not fit the arm.
     pub skipped: BTreeMap<String, String>,
+    /// The same evaluation at other filter seeds (`tandem eval --filter-seeds K`): each figure's
+    /// mean and range over them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filter_seeds: Option<SeedSpread>,
+}
+
+/// One figure over several filter seeds.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Range {
+    /// The mean over the seeds.
+    pub mean: f64,
+    /// The smallest value.
+    pub min: f64,
+    /// The largest value.
+    pub max: f64,
+    /// The value at each seed, in [`SeedSpread::seeds`] order.
+    pub values: Vec<f64>,
+}
+
+/// An evaluation's figures at several filter seeds (the config's `seed`, the filter's random
+/// stream; the data stay the same).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct SeedSpread {
+    /// The filter seeds, the config's first (its figures are the evaluation's own).
+    pub seeds: Vec<u64>,
+    /// Per method and figure (the JSON names of [`Figures`], step times left out), for the
+    /// figures a method has at every seed: mean and range. A method that draws no random
+    /// numbers (the EKF, the IP, the mean trajectory) has the same value at every seed.
+    pub methods: BTreeMap<String, BTreeMap<String, Range>>,
+}
+
+impl SeedSpread {
+    /// The spread of `evals`, each with its filter seed, the config's first.
+    pub fn of(evals: &[(u64, &Evaluation)]) -> Self {
+        let mut methods: BTreeMap<String, BTreeMap<String, Range>> = BTreeMap::new();
+        let Some((_, first)) = evals.first() else {
+            return Self {
+                seeds: Vec::new(),
+                methods,
+            };
+        };
+        for name in first.methods.keys() {
+            let per_seed: Vec<BTreeMap<String, f64>> = evals
+                .iter()
+                .map(|(_, e)| e.methods.get(name).map(figure_values).unwrap_or_default())
+                .collect();
+            let mut figures = BTreeMap::new();
+            for key in per_seed.first().map(|m| m.keys()).into_iter().flatten() {
+                let values: Option<Vec<f64>> =
+                    per_seed.iter().map(|m| m.get(key).copied()).collect();
+                let Some(values) = values else {
+                    continue;
+                };
+                let (min, max) = values
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                let mean = values.iter().sum::<f64>() / values.len() as f64;
+                figures.insert(
+                    key.clone(),
+                    Range {
+                        mean,
+                        min,
+                        max,
+                        values,
+                    },
+                );
+            }
+            methods.insert(name.clone(), figures);
+        }
+        Self {
+            seeds: evals.iter().map(|(seed, _)| *seed).collect(),
+            methods,
+        }
+    }
+}
+
+/// A method's figures by their JSON names, those that are set, step times left out.
+fn figure_values(f: &Figures) -> BTreeMap<String, f64> {
+    let Ok(serde_json::Value::Object(map)) = serde_json::to_value(f) else {
+        return BTreeMap::new();
+    };
+    map.into_iter()
+        .filter(|(k, _)| !k.starts_with("step_"))
+        .filter_map(|(k, v)| Some((k, v.as_f64()?)))
+        .collect()
 }
 
 /// The truth and observations of a demo, by space role.
@@ -165,6 +252,7 @@ impl Evaluation {
             first_test,
             config: Some(config.clone()),
             skipped: BTreeMap::new(),
+            filter_seeds: None,
         }
     }
 
@@ -882,6 +970,64 @@ pub fn table(eval: &Evaluation) -> String {
         s,
         "(task MAE sums the axes' absolute errors, eq. 35; joint MAE averages the joints'; RMSE \
          is of the whole error vector)"
+    );
+    if let Some(spread) = &eval.filter_seeds {
+        s.push_str(&spread_table(spread));
+    }
+    s
+}
+
+/// The table of [`SeedSpread`]: each method's MAEs as the mean over the filter seeds and, in
+/// brackets, the smallest and largest; one value where every seed gave the same.
+pub fn spread_table(spread: &SeedSpread) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let seeds = match spread.seeds.as_slice() {
+        [] => return s,
+        [one] => one.to_string(),
+        [first, .., last] if last.wrapping_sub(*first) == spread.seeds.len() as u64 - 1 => {
+            format!("{first} to {last}")
+        }
+        many => many
+            .iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(", "),
+    };
+    let _ = writeln!(
+        s,
+        "\nover {} filter seeds ({seeds}; the data the same): mean [smallest, largest]",
+        spread.seeds.len()
+    );
+    const FIGURES: [(&str, &str); 4] = [
+        ("task MAE", "task_mae"),
+        ("joint MAE", "joint_mae"),
+        ("phase MAE", "phase_mae"),
+        ("band cover", "phase_band_coverage"),
+    ];
+    let _ = write!(s, "{:<12}", "method");
+    for (title, _) in FIGURES {
+        let _ = write!(s, " {title:>24}");
+    }
+    let _ = writeln!(s);
+    for (name, figures) in &spread.methods {
+        let _ = write!(s, "{name:<12}");
+        for (_, key) in FIGURES {
+            let cell = figures.get(key).map_or("—".to_string(), |r| {
+                if r.min == r.max {
+                    format!("{:.4} (every seed)", r.mean)
+                } else {
+                    format!("{:.4} [{:.4}, {:.4}]", r.mean, r.min, r.max)
+                }
+            });
+            let _ = write!(s, " {cell:>24}");
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(
+        s,
+        "(a difference between methods within these ranges is no ranking; `band cover` is the \
+         share of samples whose true phase lies in the ±2σ band, 0.95 if calibrated)"
     );
     s
 }

@@ -99,6 +99,12 @@ enum Command {
         /// generated).
         #[arg(long, default_value_t = tandem_host::datasets::DEFAULT_SEED, conflicts_with = "train")]
         seed: u64,
+        /// Also run the filter methods at K filter seeds (the config's `seed` and the K − 1 after
+        /// it, on the same data) and print each method's MAEs as the mean and range over them:
+        /// a difference between methods within that range is no ranking. The main table stays
+        /// the config's seed's.
+        #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(2..=1000))]
+        filter_seeds: Option<u32>,
     },
     /// Write a built-in synthetic dataset as CSV files (DIR/train, DIR/test).
     Dataset {
@@ -297,6 +303,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             report,
             forecast,
             seed,
+            filter_seeds,
         } => {
             let loaded = Config::load(&config)?;
             cli::check_eval_outputs(
@@ -307,7 +314,14 @@ fn run(args: Args) -> anyhow::Result<()> {
                 report.as_deref(),
             )?;
             let config = loaded;
-            let eval = cli::eval(&config, train.as_deref(), test.as_deref(), forecast, seed)?;
+            let eval = cli::eval_at_seeds(
+                &config,
+                train.as_deref(),
+                test.as_deref(),
+                forecast,
+                seed,
+                filter_seeds.unwrap_or(1),
+            )?;
             shown(write!(out, "{}", tandem_host::eval::table(&eval)))?;
             // The report first: it creates its folder, where the JSON may go.
             if let Some(dir) = report {

@@ -641,22 +641,58 @@ fn against_the_paper(eval: &Evaluation) -> String {
     let get =
         |m: &str, f: fn(&crate::eval::Figures) -> Option<f64>| eval.methods.get(m).and_then(f);
     let verdict = |holds: bool| if holds { "holds" } else { "does not hold" };
+    // With `--filter-seeds`: the claim's figure at every seed (`of` the two methods' values
+    // there), its range and at how many seeds the claim holds.
+    let over_seeds = |a: &str,
+                      b: &str,
+                      key: &str,
+                      of: &dyn Fn(f64, f64) -> f64,
+                      holds: &dyn Fn(f64) -> bool,
+                      unit: &str| {
+        let spread = eval.filter_seeds.as_ref()?;
+        let values = |m: &str| Some(&spread.methods.get(m)?.get(key)?.values);
+        let (xs, ys) = (values(a)?, values(b)?);
+        let figures: Vec<f64> = xs.iter().zip(ys).map(|(&x, &y)| of(x, y)).collect();
+        let (lo, hi) = figures
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        let n = figures.iter().filter(|&&v| holds(v)).count();
+        Some(format!(
+            "; at the spread table's {} filter seeds {lo:.1} to {hi:.1}{unit}, holding at {n} \
+             (the verdict is the config's seed's)",
+            figures.len()
+        ))
+    };
     let mut lines = Vec::new();
     // Abstract and §7: fusion's error over the single-space IP's, more than 33 % lower.
-    for (space, ip, f) in [
+    for (space, ip, key, f) in [
         (
             "joint",
             "ip-joint",
+            "joint_mae",
             (|f: &crate::eval::Figures| f.joint_mae) as fn(&_) -> _,
         ),
-        ("task", "ip-task", |f: &crate::eval::Figures| f.task_mae),
+        ("task", "ip-task", "task_mae", |f: &crate::eval::Figures| {
+            f.task_mae
+        }),
     ] {
         if let (Some(ours), Some(theirs)) = (get("fusion", f), get(ip, f)) {
             let cut = 1.0 - ours / theirs;
+            let seeds = over_seeds(
+                "fusion",
+                ip,
+                key,
+                &|o, t| 100.0 * (1.0 - o / t),
+                &|c| c > 33.0,
+                " % below",
+            );
             lines.push(format!(
                 "- fusion's {space} MAE more than 33 % below the IP's (abstract, §7): {:.1} % \
-                 below ({ours:.4} against {theirs:.4}): {}",
+                 below ({ours:.4} against {theirs:.4}){}: {}",
                 100.0 * cut,
+                seeds.unwrap_or_default(),
                 verdict(cut > 0.33)
             ));
         }
@@ -670,14 +706,23 @@ fn against_the_paper(eval: &Evaluation) -> String {
         .map(|p| ("joint", p))
         .or_else(|| both(|f| f.task_mae).map(|p| ("task", p)));
     if let Some((space, (enkf, ekf))) = command {
+        let seeds = over_seeds(
+            ours,
+            "ekf",
+            &format!("{space}_mae"),
+            &|a, b| 100.0 * (a / b - 1.0),
+            &|d| d < 0.0,
+            " % above the EKF's (negative: below)",
+        );
         lines.push(format!(
             "- the EnKF's {space} MAE below the EKF's (§6.3; `{ours}` against `ekf`, both \
-             commanding {}): {enkf:.4} against {ekf:.4}: {}",
+             commanding {}): {enkf:.4} against {ekf:.4}{}: {}",
             if ours == "fusion" {
                 "the fused estimate"
             } else {
                 "their own estimate"
             },
+            seeds.unwrap_or_default(),
             verdict(enkf < ekf)
         ));
     }
@@ -1029,6 +1074,7 @@ mod tests {
             first_test: None,
             config: Some(Config::built_in("ur5").unwrap()),
             skipped: Default::default(),
+            filter_seeds: None,
         };
         let text = against_the_paper(&eval);
         for line in [
@@ -1046,6 +1092,27 @@ mod tests {
              against 0.4000): holds",
             "- the EnKF step faster than the EKF's, by 54.87 % in the paper (Table 5): 10.0× \
              faster here (4.00 against 40.00 µs): holds",
+        ] {
+            assert!(text.contains(line), "`{line}` not in:\n{text}");
+        }
+
+        // With a second filter seed at which fusion's joint MAE is 0.0070: each claim's range
+        // over the seeds beside the verdict, which stays the config's seed's.
+        let mut other = eval.clone();
+        if let Some(f) = other.methods.get_mut("fusion") {
+            f.joint_mae = Some(0.0070);
+        }
+        let mut eval = eval;
+        eval.filter_seeds = Some(crate::eval::SeedSpread::of(&[(1, &eval), (2, &other)]));
+        let text = against_the_paper(&eval);
+        for line in [
+            "- fusion's joint MAE more than 33 % below the IP's (abstract, §7): 34.0 % below \
+             (0.0066 against 0.0100); at the spread table's 2 filter seeds 30.0 to 34.0 % \
+             below, holding at 1 (the verdict is the config's seed's): holds",
+            "- the EnKF's joint MAE below the EKF's (§6.3; `fusion` against `ekf`, both \
+             commanding the fused estimate): 0.0066 against 0.0068; at the spread table's 2 \
+             filter seeds -2.9 to 2.9 % above the EKF's (negative: below), holding at 1 (the \
+             verdict is the config's seed's): holds",
         ] {
             assert!(text.contains(line), "`{line}` not in:\n{text}");
         }

@@ -438,6 +438,79 @@ fn eval_refuses_a_seed_with_demo_folders() {
 }
 
 #[test]
+fn eval_gives_each_methods_spread_over_filter_seeds() {
+    // A figure at one filter seed had been all eval printed: the README's seed sweeps were
+    // made by hand on copies of a config.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("xy.toml"), format!("seed = 7\n{XY_CONFIG}")).unwrap();
+    write_folder(d, "train", &reaches(5, 30));
+    write_folder(d, "test", &reaches(2, 30));
+    let args = [
+        "eval", "--config", "xy.toml", "--train", "train", "--test", "test",
+    ];
+    let once = tandem_in(d, &[&args[..], &["--json", "one.json"]].concat());
+    assert_eq!(once.status.code(), Some(0), "{}", stderr(&once));
+    let out = tandem_in(
+        d,
+        &[&args[..], &["--filter-seeds", "3", "--json", "three.json"]].concat(),
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = stdout(&out);
+    // The main table is the config's seed's (but for its step times), the spread follows it.
+    let without_times = |t: &str| -> Vec<String> {
+        t.lines()
+            .take_while(|l| !l.starts_with("(task MAE"))
+            .map(|l| l.rsplit_once(' ').map_or(l, |(head, _)| head).to_string())
+            .collect()
+    };
+    assert_eq!(without_times(&text), without_times(&stdout(&once)));
+    assert!(
+        text.contains("over 3 filter seeds (7 to 9; the data the same)"),
+        "{text}"
+    );
+    assert!(text.contains("no ranking"), "{text}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("three.json")).unwrap()).unwrap();
+    let one: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("one.json")).unwrap()).unwrap();
+    assert!(one.get("filter_seeds").is_none());
+    let spread = &json["filter_seeds"];
+    assert_eq!(spread["seeds"], serde_json::json!([7, 8, 9]));
+    let enkf = &spread["methods"]["enkf"]["task_mae"];
+    let values: Vec<f64> = enkf["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(values.len(), 3);
+    // The first seed's value is the main table's; the seeds' draws differ.
+    assert_eq!(
+        values[0],
+        json["methods"]["enkf"]["task_mae"].as_f64().unwrap()
+    );
+    assert!(values.iter().any(|&v| v != values[0]), "{values:?}");
+    let (min, max, mean) = (
+        enkf["min"].as_f64().unwrap(),
+        enkf["max"].as_f64().unwrap(),
+        enkf["mean"].as_f64().unwrap(),
+    );
+    assert!(min <= mean && mean <= max);
+    assert_eq!(min, values.iter().copied().fold(f64::INFINITY, f64::min));
+    assert!(spread["methods"]["enkf"].get("step_us").is_none());
+    // The IP draws no random numbers: one value at every seed.
+    let ip = &spread["methods"]["ip-task"]["task_mae"];
+    assert_eq!(ip["min"], ip["max"]);
+    assert!(text.contains("(every seed)"), "{text}");
+
+    for bad in ["1", "0", "1001", "x"] {
+        let out = tandem_in(d, &[&args[..], &["--filter-seeds", bad]].concat());
+        assert_fails(&out, 2, &["--filter-seeds"]);
+    }
+}
+
+#[test]
 fn eval_refuses_a_test_demo_of_one_sample() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("xy.toml"), XY_CONFIG).unwrap();

@@ -322,6 +322,7 @@ fn a_report_written_again_leaves_no_figure_of_the_report_before() {
         first_test: None,
         config: None,
         skipped: BTreeMap::new(),
+        filter_seeds: None,
     };
     tandem_host::report::write(&eval, dir.path(), "").unwrap();
     let mut left: Vec<String> = std::fs::read_dir(dir.path())
