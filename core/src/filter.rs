@@ -377,7 +377,13 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         // from centred (δ near 0.5 with a spread of 0.005, say), so X is taken relative to the
         // first member: uncentred, the leftover Σ_j HA_j · x̄ put relative errors of 1e-3 into
         // an f32 gain.
-        if !(m == 3 && cross_covariance3(gain, ensemble, innovations, n, inv_e1)) {
+        // The overflow check's largest |x| of the members' leading entries, taken by the host's
+        // M = 3 pass as it reads them (else a pass of its own below).
+        let mut head = None;
+        let start = self.weights_start;
+        let wrote =
+            m == 3 && cross_covariance3(gain, ensemble, innovations, n, inv_e1, (start, &mut head));
+        if !wrote {
             gain.fill(T::ZERO);
             let (first, _) = ensemble.split_at_checked(n).unwrap_or((&[], &[]));
             for (x, h) in ensemble.chunks_exact(n).zip(innovations.chunks_exact(m)) {
@@ -453,8 +459,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         }
         let gain_max = T::abs_max(gain);
         let bound = gain_max * largest * T::from_usize(m);
-        let start = self.weights_start;
-        let head = members_head_max(ensemble, n, start);
+        let head = head.unwrap_or_else(|| members_head_max(ensemble, n, start));
         let fits = |weights: T| gain_max.is_finite() && bound + head.max_of(weights) < T::LIMIT;
         if !fits(self.weights_bound) {
             // The running bound may be loose: decide on the exact maximum.
@@ -1244,12 +1249,18 @@ fn put<T: Real>(x: &mut [T], at: usize, v: [T; LANES]) {
 /// order of HA·(x − x_1), scaled by 1/(E−1) once at the end (the general path scales each
 /// member's HA instead: the two round differently). The last block overlaps the one before
 /// when 4 does not divide N: it recomputes the same sums.
+///
+/// `head` = (start, largest): the host's wide blocks (N ≥ `WIDE`) also put into `largest` the
+/// largest |x| of the blocks holding the first `start` entries of every member, as
+/// [`members_head_max`] gives it (and the members' entries are at hand: 0.965× the iiwa step
+/// time of the pass of its own); `largest` is left as it is otherwise.
 fn cross_covariance3<T: Real>(
     gain: &mut [T],
     ensemble: &[T],
     ha: &[T],
     n: usize,
     inv_e1: T,
+    head: (usize, &mut Option<T>),
 ) -> bool {
     let (Some(first), Some([r0, r1, r2])) = (ensemble.get(..n), three_rows_mut(gain, n)) else {
         return false;
@@ -1259,9 +1270,15 @@ fn cross_covariance3<T: Real>(
     }
     #[cfg(not(target_arch = "arm"))]
     if n >= WIDE {
-        cross_covariance3_wide::<T, WIDE>([r0, r1, r2], ensemble, ha, first, n, inv_e1);
+        let (start, largest) = head;
+        let rows = [r0, r1, r2];
+        *largest = Some(cross_covariance3_wide::<T, WIDE>(
+            rows, ensemble, ha, first, n, inv_e1, start,
+        ));
         return true;
     }
+    #[cfg(target_arch = "arm")]
+    let _ = head;
     let quad = |x: &[T], at: usize| match x.get(at..) {
         Some(&[a, b, c, d, ..]) => [a, b, c, d],
         _ => [T::ZERO; 4],
@@ -1385,30 +1402,58 @@ fn cross_covariance3_wide<T: Real, const W: usize>(
     first: &[T],
     n: usize,
     inv_e1: T,
-) {
+    head: usize,
+) -> T {
     let [r0, r1, r2] = rows;
+    let mut largest = [T::ZERO; W];
     let mut i = 0;
     while i < n {
         let at = i.min(n - W);
         let f: [T; W] = block(first, at);
-        let mut c = [[T::ZERO; W]; 3];
-        for (x, h) in ensemble.chunks_exact(n).zip(ha.chunks_exact(3)) {
-            let &[h0, h1, h2] = h else {
-                continue;
-            };
-            let q: [T; W] = block(x, at);
-            for l in 0..W {
-                let d = q[l] - f[l];
-                c[0][l] += h0 * d;
-                c[1][l] += h1 * d;
-                c[2][l] += h2 * d;
-            }
-        }
+        let c = if at < head {
+            block_sums::<T, W, true>(ensemble, ha, &f, n, at, &mut largest)
+        } else {
+            block_sums::<T, W, false>(ensemble, ha, &f, n, at, &mut largest)
+        };
         for (row, c) in [&mut *r0, &mut *r1, &mut *r2].into_iter().zip(c) {
             put_block(row, at, c.map(|v| v * inv_e1));
         }
         i += W;
     }
+    largest.iter().fold(T::ZERO, |acc, &l| acc.max_of(l))
+}
+
+/// One block of `cross_covariance3_wide`: the three rows' sums over the members at entries
+/// `at..at + W`; with `HEAD`, also the largest |x| of those entries into `largest`.
+#[cfg(not(target_arch = "arm"))]
+#[inline(always)]
+fn block_sums<T: Real, const W: usize, const HEAD: bool>(
+    ensemble: &[T],
+    ha: &[T],
+    f: &[T; W],
+    n: usize,
+    at: usize,
+    largest: &mut [T; W],
+) -> [[T; W]; 3] {
+    let mut c = [[T::ZERO; W]; 3];
+    for (x, h) in ensemble.chunks_exact(n).zip(ha.chunks_exact(3)) {
+        let &[h0, h1, h2] = h else {
+            continue;
+        };
+        let q: [T; W] = block(x, at);
+        for l in 0..W {
+            let d = q[l] - f[l];
+            c[0][l] += h0 * d;
+            c[1][l] += h1 * d;
+            c[2][l] += h2 * d;
+        }
+        if HEAD {
+            for (m, &v) in largest.iter_mut().zip(&q) {
+                *m = m.max_of(v.abs());
+            }
+        }
+    }
+    c
 }
 
 /// [`add_gain3`] in blocks of `W` entries (N ≥ `W`), the entries past the last whole block one
@@ -1520,7 +1565,8 @@ fn perturb_batches<T: Real, R: RngCore>(
 
 /// The largest |x| over the first `start` entries of every member (the phase, its velocity and
 /// the LMO), for the overflow check, which takes it only as `head.max_of(w)` with `w` at least
-/// every weight's |x|. The host scans each member's first ⌈start/16⌉·16 entries instead, in
+/// every weight's |x|, where the host's M = 3 cross-covariance has not taken it in passing
+/// ([`cross_covariance3`]). The host scans each member's first ⌈start/16⌉·16 entries instead, in
 /// whole vectors into one set of lanes for all the members: the weights it takes in past
 /// `start` are at most `w`, so every decision is the exact maximum's (per member, a call,
 /// a tail and a horizontal maximum had cost more than the scan).
@@ -1640,9 +1686,9 @@ mod tests {
         }
     }
 
-    /// The host's head maximum, which also takes in some weights, decides as the exact one:
-    /// with the weights' maximum (or anything above it) it gives the same value, whether the
-    /// head or a weight holds the largest |x|.
+    /// The host's head maxima (a pass of its own, and the M = 3 cross-covariance's), which also
+    /// take in some weights, decide as the exact one: with the weights' maximum (or anything
+    /// above it) each gives the same value, whether the head or a weight holds the largest |x|.
     #[test]
     fn the_head_maximum_decides_as_the_exact_one() {
         let e = 5;
@@ -1662,12 +1708,22 @@ mod tests {
                     x[..start].iter_mut().for_each(|v| *v *= scale);
                 }
                 let exact = members_abs_max(&ensemble, n, 0..start);
-                let head = members_head_max(&ensemble, n, start);
                 let weights = members_abs_max(&ensemble, n, start..n);
-                assert!(head >= exact, "n {n}, start {start}");
-                for w in [weights, weights * 2.0] {
-                    let (a, b) = (head.max_of(w), exact.max_of(w));
-                    assert_eq!(a.to_bits(), b.to_bits(), "n {n}, start {start}");
+                // The pass of its own, and the M = 3 cross-covariance's (from N = WIDE).
+                let mut heads = std::vec![members_head_max(&ensemble, n, start)];
+                let (mut gain, ha) = (std::vec![0.0; 3 * n], values(e * 3, seed, 0.0));
+                let mut head = None;
+                let wrote =
+                    cross_covariance3(&mut gain, &ensemble, &ha, n, 0.25, (start, &mut head));
+                assert_eq!(wrote, n >= 4, "n {n}");
+                assert_eq!(head.is_some(), n >= WIDE, "n {n}");
+                heads.extend(head);
+                for head in heads {
+                    assert!(head >= exact, "n {n}, start {start}");
+                    for w in [weights, weights * 2.0] {
+                        let (a, b) = (head.max_of(w), exact.max_of(w));
+                        assert_eq!(a.to_bits(), b.to_bits(), "n {n}, start {start}");
+                    }
                 }
             }
         }
@@ -1707,7 +1763,15 @@ mod tests {
             let inv_e1 = 1.0 / (e - 1) as f32;
 
             let mut gain = std::vec![0.0; 3 * n];
-            assert!(cross_covariance3(&mut gain, &ensemble, &ha, n, inv_e1));
+            let mut head = None;
+            assert!(cross_covariance3(
+                &mut gain,
+                &ensemble,
+                &ha,
+                n,
+                inv_e1,
+                (2, &mut head)
+            ));
             for k in 0..3 {
                 for i in 0..n {
                     let sum = (0..e).fold(0.0f32, |acc, j| {
