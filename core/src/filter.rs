@@ -776,11 +776,11 @@ type Rows<T> = [[T; 1]; MAX_BASIS];
 /// the walks stores one row for all of them, and each evaluation's fixed part (the nearest
 /// centre, two `exp`s and a division per member, chains of dependent operations) is shared by
 /// the group. Sixteen on a CPU with AVX-512: 0.93× the ur5 and 0.90× the iiwa step time of
-/// eight (session 15, AMD EPYC), for 2 × 4 KiB more of rows on the stack in the estimate
-/// (MAX_BASIS functions × 16 f32 per space; about 28 KiB in all for a replay's loop, against
-/// 8 KiB at eight). Eight elsewhere: one AVX2 vector of f32 (4 → 8 took 3 % of the ur5 step's
-/// instructions); an AVX2-only build (x86-64-v3) ran 1.00× (ur5) and 0.97× (iiwa) at sixteen,
-/// not worth the stack of a target that may be small.
+/// eight (session 15, AMD EPYC), for 2 KiB more of stack per space's rows (MAX_BASIS functions
+/// × 16 f32: 4 KiB; the estimate holds two, the predictions one). Eight elsewhere: one AVX2
+/// vector of f32 (4 → 8 took 3 % of the ur5 step's instructions); an AVX2-only build
+/// (x86-64-v3) ran 1.00× (ur5) and 0.97× (iiwa) at sixteen, not worth the stack of a target
+/// that may be small.
 #[cfg(all(not(target_arch = "arm"), target_feature = "avx512f"))]
 const MEMBER_LANES: usize = 16;
 
@@ -1251,9 +1251,10 @@ fn put<T: Real>(x: &mut [T], at: usize, v: [T; LANES]) {
 /// when 4 does not divide N: it recomputes the same sums.
 ///
 /// `head` = (start, largest): the host's wide blocks (N ≥ `WIDE`) also put into `largest` the
-/// largest |x| of the blocks holding the first `start` entries of every member, as
-/// [`members_head_max`] gives it (and the members' entries are at hand: 0.965× the iiwa step
-/// time of the pass of its own); `largest` is left as it is otherwise.
+/// largest |x| of the blocks holding the first `start` entries of every member (while the
+/// entries are at hand: 0.965× the iiwa step time of [`members_head_max`]'s pass of its own);
+/// `largest` is left as it is otherwise. Like that pass's it may take in some weights (the
+/// blocks' entries past `start`), which decides as the exact maximum does: see there.
 fn cross_covariance3<T: Real>(
     gain: &mut [T],
     ensemble: &[T],

@@ -10,18 +10,18 @@ use tandem_firmware_sim::replay::{Impairments, ManualClock};
 
 /// Stack of the thread that runs the loop: 40 KiB unoptimised (32 KiB stopped being enough when
 /// the basis recurrence came in, 36 KiB when the host's basis values went to 8 members side by
-/// side, 64 functions × 8 values per space; unoptimised frames keep every temporary), 8 KiB
-/// optimised (those basis values are on the host's path only; the loop also ran in 6 KiB when
-/// this was last tightened, and the board image, one member at a time, measures 6.1 KiB
-/// itself). On a CPU with AVX-512 the host takes 16 members side by side (tandem-core's
-/// `MEMBER_LANES`): 32 KiB optimised (28 KiB ran, 26 KiB did not, in session 15), while 40 KiB
-/// still holds unoptimised. All include the test harness's own use of the thread.
+/// side, 64 functions × 8 values per space; unoptimised frames keep every temporary; 36 KiB
+/// still fails with 16 members on an AVX-512 host), 16 KiB optimised. glibc raises a request
+/// below its minimum thread stack (16 KiB, plus the TLS) to that minimum, so the optimised
+/// bound cannot be set lower than 16 KiB (it had read 8 KiB, which checked the same); the loop
+/// runs within it with 8 or 16 members side by side (tandem-core's `MEMBER_LANES`) at
+/// 984361b, where 4f42cad (16 members, before the cross-covariance took the head maximum) had
+/// needed more than 26 KiB (28 KiB ran). The board image, one member at a time, measures its
+/// own high-water mark (6.2 KiB). All include the test harness's own use of the thread.
 const STACK_BOUND: usize = if cfg!(debug_assertions) {
     40 * 1024
-} else if cfg!(target_feature = "avx512f") {
-    32 * 1024
 } else {
-    8 * 1024
+    16 * 1024
 };
 
 #[test]

@@ -982,12 +982,13 @@ pub fn table(eval: &Evaluation) -> String {
 pub fn spread_table(spread: &SeedSpread) -> String {
     use std::fmt::Write;
     let mut s = String::new();
+    let consecutive = spread
+        .seeds
+        .windows(2)
+        .all(|w| w[1] == w[0].wrapping_add(1));
     let seeds = match spread.seeds.as_slice() {
         [] => return s,
-        [one] => one.to_string(),
-        [first, .., last] if last.wrapping_sub(*first) == spread.seeds.len() as u64 - 1 => {
-            format!("{first} to {last}")
-        }
+        [first, .., last] if consecutive => format!("{first} to {last}"),
         many => many
             .iter()
             .map(u64::to_string)
@@ -999,30 +1000,56 @@ pub fn spread_table(spread: &SeedSpread) -> String {
         "\nover {} filter seeds ({seeds}; the data the same): mean [smallest, largest]",
         spread.seeds.len()
     );
-    const FIGURES: [(&str, &str); 4] = [
+    // The forecast protocol's figures where it ran (`--forecast`).
+    let forecast = spread
+        .methods
+        .values()
+        .any(|f| f.contains_key("forecast_rmse"));
+    let mut figures = vec![
         ("task MAE", "task_mae"),
         ("joint MAE", "joint_mae"),
         ("phase MAE", "phase_mae"),
         ("band cover", "phase_band_coverage"),
     ];
-    let _ = write!(s, "{:<12}", "method");
-    for (title, _) in FIGURES {
-        let _ = write!(s, " {title:>24}");
+    if forecast {
+        figures.extend([
+            ("fcst RMSE", "forecast_rmse"),
+            ("fcst phase", "forecast_phase_mae"),
+        ]);
     }
-    let _ = writeln!(s);
-    for (name, figures) in &spread.methods {
-        let _ = write!(s, "{name:<12}");
-        for (_, key) in FIGURES {
-            let cell = figures.get(key).map_or("—".to_string(), |r| {
+    let mut rows = vec![std::iter::once("method".to_string())
+        .chain(figures.iter().map(|(title, _)| title.to_string()))
+        .collect::<Vec<_>>()];
+    for (name, by_key) in &spread.methods {
+        let cells = figures.iter().map(|(_, key)| {
+            by_key.get(*key).map_or("—".to_string(), |r| {
                 if r.min == r.max {
                     format!("{:.4} (every seed)", r.mean)
                 } else {
                     format!("{:.4} [{:.4}, {:.4}]", r.mean, r.min, r.max)
                 }
-            });
-            let _ = write!(s, " {cell:>24}");
+            })
+        });
+        rows.push(std::iter::once(name.clone()).chain(cells).collect());
+    }
+    // Each column as wide as its widest cell: the method names left, the figures right.
+    let width = |c: usize| {
+        rows.iter()
+            .map(|r| r.get(c).map_or(0, |v| v.chars().count()))
+            .max()
+            .unwrap_or(0)
+    };
+    let widths: Vec<usize> = (0..=figures.len()).map(width).collect();
+    for row in &rows {
+        let mut line = String::new();
+        for (c, (cell, &w)) in row.iter().zip(&widths).enumerate() {
+            if c == 0 {
+                let _ = write!(line, "{cell:<w$}");
+            } else {
+                let _ = write!(line, "  {cell:>w$}");
+            }
         }
-        let _ = writeln!(s);
+        let _ = writeln!(s, "{}", line.trim_end());
     }
     let _ = writeln!(
         s,

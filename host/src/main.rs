@@ -99,10 +99,11 @@ enum Command {
         /// generated).
         #[arg(long, default_value_t = tandem_host::datasets::DEFAULT_SEED, conflicts_with = "train")]
         seed: u64,
-        /// Also run the filter methods at K filter seeds (the config's `seed` and the K − 1 after
-        /// it, on the same data) and print each method's MAEs as the mean and range over them:
-        /// a difference between methods within that range is no ranking. The main table stays
-        /// the config's seed's.
+        /// Also run the whole evaluation at K filter seeds (the config's `seed` and the K − 1
+        /// after it, on the same data: K times the time) and print each method's figures as the
+        /// mean and range over them: a difference between methods within that range is no
+        /// ranking. The methods that draw no random numbers (EKF, IP, mean) give the same
+        /// figures at every seed. The main table stays the config's seed's.
         #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(2..=1000))]
         filter_seeds: Option<u32>,
     },

@@ -646,23 +646,25 @@ fn against_the_paper(eval: &Evaluation) -> String {
     let over_seeds = |a: &str,
                       b: &str,
                       key: &str,
-                      of: &dyn Fn(f64, f64) -> f64,
-                      holds: &dyn Fn(f64) -> bool,
+                      shown: &dyn Fn(f64, f64) -> f64,
+                      holds: &dyn Fn(f64, f64) -> bool,
                       unit: &str| {
         let spread = eval.filter_seeds.as_ref()?;
         let values = |m: &str| Some(&spread.methods.get(m)?.get(key)?.values);
         let (xs, ys) = (values(a)?, values(b)?);
-        let figures: Vec<f64> = xs.iter().zip(ys).map(|(&x, &y)| of(x, y)).collect();
-        let (lo, hi) = figures
+        let pairs: Vec<(f64, f64)> = xs.iter().copied().zip(ys.iter().copied()).collect();
+        let (lo, hi) = pairs
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            .map(|&(x, y)| shown(x, y))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                 (lo.min(v), hi.max(v))
             });
-        let n = figures.iter().filter(|&&v| holds(v)).count();
+        // The verdict's own test at every seed (the shown figure only rounds it).
+        let n = pairs.iter().filter(|&&(x, y)| holds(x, y)).count();
         Some(format!(
             "; at the spread table's {} filter seeds {lo:.1} to {hi:.1}{unit}, holding at {n} \
-             (the verdict is the config's seed's)",
-            figures.len()
+             of them (the verdict is the config's seed's)",
+            pairs.len()
         ))
     };
     let mut lines = Vec::new();
@@ -685,7 +687,7 @@ fn against_the_paper(eval: &Evaluation) -> String {
                 ip,
                 key,
                 &|o, t| 100.0 * (1.0 - o / t),
-                &|c| c > 33.0,
+                &|o, t| 1.0 - o / t > 0.33,
                 " % below",
             );
             lines.push(format!(
@@ -711,7 +713,7 @@ fn against_the_paper(eval: &Evaluation) -> String {
             "ekf",
             &format!("{space}_mae"),
             &|a, b| 100.0 * (a / b - 1.0),
-            &|d| d < 0.0,
+            &|a, b| a < b,
             " % above the EKF's (negative: below)",
         );
         lines.push(format!(
@@ -1108,11 +1110,11 @@ mod tests {
         for line in [
             "- fusion's joint MAE more than 33 % below the IP's (abstract, §7): 34.0 % below \
              (0.0066 against 0.0100); at the spread table's 2 filter seeds 30.0 to 34.0 % \
-             below, holding at 1 (the verdict is the config's seed's): holds",
+             below, holding at 1 of them (the verdict is the config's seed's): holds",
             "- the EnKF's joint MAE below the EKF's (§6.3; `fusion` against `ekf`, both \
              commanding the fused estimate): 0.0066 against 0.0068; at the spread table's 2 \
-             filter seeds -2.9 to 2.9 % above the EKF's (negative: below), holding at 1 (the \
-             verdict is the config's seed's): holds",
+             filter seeds -2.9 to 2.9 % above the EKF's (negative: below), holding at 1 of \
+             them (the verdict is the config's seed's): holds",
         ] {
             assert!(text.contains(line), "`{line}` not in:\n{text}");
         }
