@@ -759,28 +759,15 @@ fn shortest<T: Real>(v: T) -> String {
     }
 }
 
-/// `tandem eval`: the split from folders, or a generated built-in dataset.
+/// `tandem eval`: the split from folders (or a generated built-in dataset, `seed` its
+/// generator's), evaluated at the config's filter seed; with `filter_seeds` ≥ 2 the same
+/// evaluation again at the `filter_seeds − 1` filter seeds after the config's (its seed plus
+/// 1, 2, …; the data the same), for [`crate::eval::Evaluation::filter_seeds`]. The figures are
+/// those at the config's seed.
 ///
 /// # Errors
 /// Reading, training or usage errors.
 pub fn eval(
-    config: &Config,
-    train_dir: Option<&Path>,
-    test_dir: Option<&Path>,
-    forecast: bool,
-    seed: u64,
-) -> Result<crate::eval::Evaluation> {
-    eval_at_seeds(config, train_dir, test_dir, forecast, seed, 1)
-}
-
-/// As [`eval`], then the same evaluation again at the `filter_seeds − 1` filter seeds after the
-/// config's (its `seed` + 1, + 2, …; `seed` here is the generated dataset's, which stays), for
-/// [`crate::eval::Evaluation::filter_seeds`] when `filter_seeds` ≥ 2. The figures are those at
-/// the config's seed.
-///
-/// # Errors
-/// As [`eval`].
-pub fn eval_at_seeds(
     config: &Config,
     train_dir: Option<&Path>,
     test_dir: Option<&Path>,

@@ -125,6 +125,24 @@ pub struct SeedSpread {
     pub methods: BTreeMap<String, BTreeMap<String, Range>>,
 }
 
+impl Range {
+    /// The mean, smallest and largest of `values` (infinite bounds and a NaN mean for none).
+    pub fn of(values: Vec<f64>) -> Self {
+        let (min, max) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        Self {
+            mean,
+            min,
+            max,
+            values,
+        }
+    }
+}
+
 impl SeedSpread {
     /// The spread of `evals`, each with its filter seed, the config's first.
     pub fn of(evals: &[(u64, &Evaluation)]) -> Self {
@@ -144,24 +162,9 @@ impl SeedSpread {
             for key in per_seed.first().map(|m| m.keys()).into_iter().flatten() {
                 let values: Option<Vec<f64>> =
                     per_seed.iter().map(|m| m.get(key).copied()).collect();
-                let Some(values) = values else {
-                    continue;
-                };
-                let (min, max) = values
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-                        (lo.min(v), hi.max(v))
-                    });
-                let mean = values.iter().sum::<f64>() / values.len() as f64;
-                figures.insert(
-                    key.clone(),
-                    Range {
-                        mean,
-                        min,
-                        max,
-                        values,
-                    },
-                );
+                if let Some(values) = values {
+                    figures.insert(key.clone(), Range::of(values));
+                }
             }
             methods.insert(name.clone(), figures);
         }

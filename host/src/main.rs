@@ -315,7 +315,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 report.as_deref(),
             )?;
             let config = loaded;
-            let eval = cli::eval_at_seeds(
+            let eval = cli::eval(
                 &config,
                 train.as_deref(),
                 test.as_deref(),

@@ -641,8 +641,8 @@ fn against_the_paper(eval: &Evaluation) -> String {
     let get =
         |m: &str, f: fn(&crate::eval::Figures) -> Option<f64>| eval.methods.get(m).and_then(f);
     let verdict = |holds: bool| if holds { "holds" } else { "does not hold" };
-    // With `--filter-seeds`: the claim's figure at every seed (`of` the two methods' values
-    // there), its range and at how many seeds the claim holds.
+    // With `--filter-seeds`: the claim's figure at every seed (`shown` of the two methods'
+    // values there), its range, and at how many seeds the claim's own test `holds`.
     let over_seeds = |a: &str,
                       b: &str,
                       key: &str,
@@ -653,18 +653,14 @@ fn against_the_paper(eval: &Evaluation) -> String {
         let values = |m: &str| Some(&spread.methods.get(m)?.get(key)?.values);
         let (xs, ys) = (values(a)?, values(b)?);
         let pairs: Vec<(f64, f64)> = xs.iter().copied().zip(ys.iter().copied()).collect();
-        let (lo, hi) = pairs
-            .iter()
-            .map(|&(x, y)| shown(x, y))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                (lo.min(v), hi.max(v))
-            });
-        // The verdict's own test at every seed (the shown figure only rounds it).
+        let range = crate::eval::Range::of(pairs.iter().map(|&(x, y)| shown(x, y)).collect());
         let n = pairs.iter().filter(|&&(x, y)| holds(x, y)).count();
         Some(format!(
-            "; at the spread table's {} filter seeds {lo:.1} to {hi:.1}{unit}, holding at {n} \
-             of them (the verdict is the config's seed's)",
-            pairs.len()
+            "; at the spread table's {} filter seeds {:.1} to {:.1}{unit}, holding at {n} of \
+             them (the verdict is the config's seed's)",
+            pairs.len(),
+            range.min,
+            range.max
         ))
     };
     let mut lines = Vec::new();
@@ -681,21 +677,17 @@ fn against_the_paper(eval: &Evaluation) -> String {
         }),
     ] {
         if let (Some(ours), Some(theirs)) = (get("fusion", f), get(ip, f)) {
-            let cut = 1.0 - ours / theirs;
-            let seeds = over_seeds(
-                "fusion",
-                ip,
-                key,
-                &|o, t| 100.0 * (1.0 - o / t),
-                &|o, t| 1.0 - o / t > 0.33,
-                " % below",
-            );
+            // The claim, once for the config's seed and for every seed of the spread.
+            let cut = |o: f64, t: f64| 1.0 - o / t;
+            let holds = |o: f64, t: f64| cut(o, t) > 0.33;
+            let percent = |o: f64, t: f64| 100.0 * cut(o, t);
+            let seeds = over_seeds("fusion", ip, key, &percent, &holds, " % below");
             lines.push(format!(
                 "- fusion's {space} MAE more than 33 % below the IP's (abstract, §7): {:.1} % \
                  below ({ours:.4} against {theirs:.4}){}: {}",
-                100.0 * cut,
+                percent(ours, theirs),
                 seeds.unwrap_or_default(),
-                verdict(cut > 0.33)
+                verdict(holds(ours, theirs))
             ));
         }
     }
@@ -708,12 +700,13 @@ fn against_the_paper(eval: &Evaluation) -> String {
         .map(|p| ("joint", p))
         .or_else(|| both(|f| f.task_mae).map(|p| ("task", p)));
     if let Some((space, (enkf, ekf))) = command {
+        let below = |a: f64, b: f64| a < b;
         let seeds = over_seeds(
             ours,
             "ekf",
             &format!("{space}_mae"),
             &|a, b| 100.0 * (a / b - 1.0),
-            &|a, b| a < b,
+            &below,
             " % above the EKF's (negative: below)",
         );
         lines.push(format!(
@@ -725,7 +718,7 @@ fn against_the_paper(eval: &Evaluation) -> String {
                 "their own estimate"
             },
             seeds.unwrap_or_default(),
-            verdict(enkf < ekf)
+            verdict(below(enkf, ekf))
         ));
     }
     // §6.2, with the LMO map itself (the paper maps through an EKF): order 2 about 20 % above

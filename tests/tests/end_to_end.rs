@@ -313,6 +313,7 @@ fn intprim_handwriting_heldout_against_intprims_enkf_figures() {
         Some(&root.join("test")),
         true,
         config.seed,
+        1,
     )
     .unwrap();
     let enkf = &eval.methods["enkf"];
