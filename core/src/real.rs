@@ -124,25 +124,22 @@ pub trait Real:
 }
 
 /// [`Real::abs_max`] for a float type `$t` whose bits are `$u`: four independent lanes on the
-/// board (they and the loads fit the registers, where eight spilled), sixteen on the host (its
-/// widest vectors). The maximum of integers is the same in any order.
+/// board (they and the loads fit the registers, where eight spilled), one maximum on the host
+/// that its vectoriser splits into vectors. The maximum of integers is the same in any order.
 macro_rules! abs_max {
     ($t:ty, $u:ty) => {
         #[cfg(not(target_arch = "arm"))]
         fn abs_max(values: &[$t]) -> $t {
             const MAGNITUDE: $u = <$u>::MAX >> 1;
-            let mut lanes: [$u; 16] = [0; 16];
-            let chunks = values.chunks_exact(16);
-            let tail = chunks
-                .remainder()
-                .iter()
-                .fold(0, |acc: $u, &v| acc.max(v.to_bits() & MAGNITUDE));
-            for chunk in chunks {
-                for (l, &v) in lanes.iter_mut().zip(chunk) {
-                    *l = (*l).max(v.to_bits() & MAGNITUDE);
-                }
-            }
-            <$t>::from_bits(lanes.iter().fold(tail, |acc, &l| acc.max(l)))
+            // One integer maximum over the values, which the loop vectoriser takes whole
+            // vectors at a time. Sixteen lanes of it written out (one block of 16 values a
+            // round) it had taken as sixteen maxima, each a gather per round: 2.6 % of the ur5
+            // step for the gain's 474 values.
+            <$t>::from_bits(
+                values
+                    .iter()
+                    .fold(0, |acc: $u, &v| acc.max(v.to_bits() & MAGNITUDE)),
+            )
         }
         #[cfg(target_arch = "arm")]
         fn abs_max(values: &[$t]) -> $t {
