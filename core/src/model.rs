@@ -5,12 +5,15 @@ use rand_core::{RngCore, SeedableRng};
 
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TNDM";
-/// The format version this build writes. Version 3 adds the demos' rate after the body's other
-/// fields ([`Params::rate_millihertz`]); version 2 files are read without it. Version 2 stores
+/// The newest format version this build reads and writes. Version 4 adds the ensemble
+/// inflation after the rate ([`Params::inflation`]); a model without one is written as
+/// version 3, which readers of version 3 take, and files of version 3 and below are read
+/// without it. Version 3 adds the demos' rate after the body's other fields
+/// ([`Params::rate_millihertz`]); version 2 files are read without it. Version 2 stores
 /// each space's weights function after function (the in-memory layout, [`crate::Layout`]);
 /// version 1 stored them dof after dof and is still read, its weights put in the new order as
 /// they are decoded.
-pub const VERSION: u16 = 3;
+pub const VERSION: u16 = 4;
 /// The oldest format version this build reads.
 pub const OLDEST_VERSION: u16 = 1;
 /// Bytes before the body.
@@ -176,6 +179,13 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
         (params.rate_millihertz, rest) =
             postcard::take_from_bytes(rest).map_err(|_| Error::Body)?;
     }
+    if header.version >= 4 {
+        (params.inflation, rest) = postcard::take_from_bytes(rest).map_err(|_| Error::Body)?;
+        // Version 4 is written only with an inflation: one without is a malformed body.
+        if params.inflation.is_none() {
+            return Err(Error::Body);
+        }
+    }
     if !rest.is_empty() {
         return Err(Error::Body);
     }
@@ -314,7 +324,7 @@ pub fn encode_with_metadata<T: Real>(
         dst.copy_from_slice(&MAGIC);
     }
     if let Some(dst) = header.get_mut(4..6) {
-        dst.copy_from_slice(&VERSION.to_le_bytes());
+        dst.copy_from_slice(&version_of(params).to_le_bytes());
     }
     if let Some(dst) = header.get_mut(6) {
         *dst = T::TAG;
@@ -341,8 +351,17 @@ pub fn encode_with_metadata<T: Real>(
     Ok(total)
 }
 
-/// The body: `params` in postcard, then its rate (version 3). Returns its length, at most
-/// [`MAX_BODY`].
+/// The version a model of `params` is written as: 4 with an inflation, else 3.
+fn version_of<T: Real>(params: &Params<T>) -> u16 {
+    if params.inflation.is_some() {
+        VERSION
+    } else {
+        3
+    }
+}
+
+/// The body: `params` in postcard, then its rate (version 3), then its inflation (version 4).
+/// Returns its length, at most [`MAX_BODY`].
 fn write_body<T: Real>(params: &Params<T>, out: &mut [u8]) -> Result<usize, Error> {
     let limit = out.len().min(MAX_BODY);
     let out = out.get_mut(..limit).unwrap_or_default();
@@ -353,7 +372,14 @@ fn write_body<T: Real>(params: &Params<T>, out: &mut [u8]) -> Result<usize, Erro
     let rate = postcard::to_slice(&params.rate_millihertz, rest)
         .map_err(|_| Error::Body)?
         .len();
-    Ok(fields + rate)
+    let mut len = fields + rate;
+    if params.inflation.is_some() {
+        let rest = out.get_mut(len..).unwrap_or_default();
+        len += postcard::to_slice(&params.inflation, rest)
+            .map_err(|_| Error::Body)?
+            .len();
+    }
+    Ok(len)
 }
 
 impl<T: Real, B: Buffers<T>, R: RngCore + SeedableRng> Filter<T, B, R> {

@@ -727,3 +727,58 @@ fn phase_and_velocity_stay_in_range_when_the_motion_runs_past_the_demonstrations
         assert!(out.phase <= 1.0 && out.phase.is_finite());
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// 9. Ensemble inflation
+
+/// One update from `x` with `inflation`, the filter's seed fixed: the members afterwards.
+fn updated(params: &tandem_core::Params<f64>, x: &[f64], inflation: Option<f64>) -> Vec<f64> {
+    let params = tandem_core::Params {
+        inflation,
+        ..params.clone()
+    };
+    let mut f = filter_with(params, x.to_vec(), SharedDraws::seed(9));
+    f.update(&[0.05, 1.01]).unwrap();
+    f.ensemble().to_vec()
+}
+
+#[test]
+fn inflation_moves_every_entry_away_from_the_members_mean_by_lambda() {
+    let (params, mut x) = family_model_long();
+    let n = params.layout.state_len();
+    // Spread phases, so that the phase and its velocity have a spread to inflate too.
+    for (j, m) in x.chunks_exact_mut(n).enumerate() {
+        m[PHASE] = 0.3 + 0.002 * j as f64;
+    }
+    let plain = updated(&params, &x, None);
+    let inflated = updated(&params, &x, Some(1.25));
+    let e = plain.len() / n;
+    let mut spread = 0.0f64;
+    for i in 0..n {
+        let mean = (0..e).map(|j| plain[j * n + i]).sum::<f64>() / e as f64;
+        for j in 0..e {
+            let (p, q) = (plain[j * n + i], inflated[j * n + i]);
+            let mut want = mean + 1.25 * (p - mean);
+            if i == PHASE_VELOCITY {
+                // Back into the model's range, as after every update.
+                want = want.clamp(params.phase_velocity_min, params.phase_velocity_max);
+            }
+            assert!(
+                (q - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                "member {j} entry {i}: {q}, want {want}"
+            );
+            spread = spread.max((p - mean).abs());
+        }
+    }
+    // Not vacuous: the members differ.
+    assert!(spread > 1e-3, "spread {spread}");
+}
+
+#[test]
+fn an_inflation_of_one_changes_no_bit() {
+    let (params, x) = family_model_long();
+    assert_eq!(
+        bits(&updated(&params, &x, None)),
+        bits(&updated(&params, &x, Some(1.0)))
+    );
+}

@@ -104,7 +104,8 @@ fn round_trip<T: Real>() {
     for meta in [&b""[..], META] {
         let bytes = file::<T>(meta);
         let header = read_header(&bytes).unwrap();
-        assert_eq!(header.version, VERSION);
+        // No inflation: version 3, which readers of version 3 take.
+        assert_eq!(header.version, 3);
         assert_eq!(header.scalar, T::TAG);
         assert_eq!(header.total_len as usize, bytes.len());
         assert_eq!(
@@ -484,7 +485,7 @@ fn format_matches<T: Real>() {
 
     // Header.
     assert_eq!(&bytes[0..4], &MAGIC);
-    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), VERSION);
+    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 3);
     assert_eq!(bytes[6], T::TAG);
     assert_eq!(bytes[7], 0);
     assert_eq!(u32_at(8) as usize, bytes.len());
@@ -637,6 +638,7 @@ fn version_1_files_load_with_their_weights_reordered() {
     // Neither older version says its rate.
     let unrated = Params {
         rate_millihertz: None,
+        inflation: None,
         ..params.clone()
     };
     let mut decoded = vec![0.0f64; 2 * n];
@@ -658,6 +660,7 @@ fn the_rate_is_kept_and_checked() {
     let encoded = |rate| {
         let p = Params {
             rate_millihertz: rate,
+            inflation: None,
             ..params.clone()
         };
         let mut out = vec![0u8; encoded_len(&p).unwrap()];
@@ -687,4 +690,59 @@ fn the_rate_is_kept_and_checked() {
     v2[4..6].copy_from_slice(&2u16.to_le_bytes());
     reseal(&mut v2);
     assert_eq!(decode(&v2, &mut decoded), Err(Error::Body));
+}
+
+/// An inflation is written after the rate as version 4, and read back; a model without one
+/// stays version 3 (what version-3 readers take). An inflation outside 1 ..= 2 is refused, and
+/// a version-4 file without one, or a version-3 file with one after its rate, is malformed.
+#[test]
+fn the_inflation_is_kept_as_version_4_and_checked() {
+    let (params, ensemble) = small::<f32>();
+    let encoded = |inflation| {
+        let p = Params {
+            inflation,
+            ..params.clone()
+        };
+        let mut out = vec![0u8; encoded_len(&p).unwrap()];
+        encode(&p, &ensemble, &mut out).map(|len| out[..len].to_vec())
+    };
+    for (inflation, version) in [
+        (None, 3),
+        (Some(1.0), VERSION),
+        (Some(1.005), 4),
+        (Some(2.0), 4),
+    ] {
+        let bytes = encoded(inflation).unwrap();
+        assert_eq!(
+            read_header(&bytes).unwrap().version,
+            version,
+            "{inflation:?}"
+        );
+        let mut decoded = vec![0.0f32; ensemble.len()];
+        let back = decode(&bytes, &mut decoded).unwrap();
+        assert_eq!(back.inflation, inflation);
+        assert_eq!(back.rate_millihertz, params.rate_millihertz);
+        assert_eq!(bits(&decoded), bits(&ensemble));
+    }
+    for bad in [0.999, 2.001, f32::NAN, f32::INFINITY, -1.0] {
+        assert_eq!(encoded(Some(bad)), Err(Error::Parameter), "{bad}");
+    }
+    // 1.5 written, then its last byte made 2.5's (f32 little-endian: 0x3fc00000, 0x40200000).
+    let mut high = encoded(Some(1.5)).unwrap();
+    let body_end = HEADER_LEN + read_header(&high).unwrap().body_len as usize;
+    assert_eq!(&high[body_end - 5..body_end], &[1, 0, 0, 0xc0, 0x3f]);
+    high[body_end - 2..body_end].copy_from_slice(&[0x20, 0x40]);
+    reseal(&mut high);
+    let mut decoded = vec![0.0f32; ensemble.len()];
+    assert_eq!(decode(&high, &mut decoded), Err(Error::Parameter));
+    // Version 4 says an inflation follows the rate: a version-3 body under it is malformed.
+    let mut v4 = encoded(None).unwrap();
+    v4[4..6].copy_from_slice(&4u16.to_le_bytes());
+    reseal(&mut v4);
+    assert_eq!(decode(&v4, &mut decoded), Err(Error::Body));
+    // And a version-3 file does not have one: one after its rate is left over.
+    let mut v3 = encoded(Some(1.5)).unwrap();
+    v3[4..6].copy_from_slice(&3u16.to_le_bytes());
+    reseal(&mut v3);
+    assert_eq!(decode(&v3, &mut decoded), Err(Error::Body));
 }

@@ -11,10 +11,12 @@
 //! ```text
 //! cargo run -p tandem-firmware-sim --example make_assets -- board/assets
 //! cargo run -p tandem-firmware-sim --example make_assets -- DIR --fusion full
+//! cargo run -p tandem-firmware-sim --example make_assets -- DIR --inflation 1.005
 //! cargo run -p tandem-firmware-sim --example make_assets -- DIR --model M.tdm [--recording R.f32]
 //! ```
 //!
-//! `--fusion full` gives the synthetic model the full-covariance fusion (default `diagonal`).
+//! `--fusion full` gives the synthetic model the full-covariance fusion (default `diagonal`),
+//! `--inflation L` an ensemble inflation λ = L (`Params::inflation`; default none).
 //! `--model` takes a model file instead of the synthetic one (e.g. `tandem train`'s),
 //! `--recording` a recording instead of the synthetic one (any number of samples, M
 //! little-endian `f32` each, in the model's observed column order: `tandem infer --model M.tdm
@@ -220,7 +222,12 @@ fn member(latent: &Latent, len: usize) -> (Vec<f64>, Vec<f64>) {
     (x, residual)
 }
 
-fn params(variance: &[f64], fusion: Fusion, rate_hz: u32) -> Result<Params<f32>, Box<dyn Error>> {
+fn params(
+    variance: &[f64],
+    fusion: Fusion,
+    inflation: Option<f32>,
+    rate_hz: u32,
+) -> Result<Params<f32>, Box<dyn Error>> {
     let mut spaces = heapless::Vec::new();
     for (role, dofs, count, width) in SPACES {
         spaces
@@ -252,6 +259,7 @@ fn params(variance: &[f64], fusion: Fusion, rate_hz: u32) -> Result<Params<f32>,
         seed: SEED,
         // The recording's rate: the firmware checks it against its loop's at boot.
         rate_millihertz: Some(rate_hz * 1000),
+        inflation,
     })
 }
 
@@ -263,6 +271,7 @@ fn le_bytes(values: &[f32]) -> Vec<u8> {
 struct Options {
     dir: PathBuf,
     fusion: Fusion,
+    inflation: Option<f32>,
     model: Option<PathBuf>,
     recording: Option<PathBuf>,
 }
@@ -270,10 +279,10 @@ struct Options {
 impl Options {
     fn parse() -> Result<Self, Box<dyn Error>> {
         const USAGE: &str = "usage: make_assets OUTPUT_DIR [--fusion diagonal|full] \
-                             [--model MODEL.tdm] [--recording RECORDING.f32]";
+                             [--inflation L] [--model MODEL.tdm] [--recording RECORDING.f32]";
         let mut args = std::env::args().skip(1);
         let mut dir = None;
-        let (mut fusion, mut model, mut recording) = (None, None, None);
+        let (mut fusion, mut inflation, mut model, mut recording) = (None, None, None, None);
         while let Some(arg) = args.next() {
             let mut value = || args.next().ok_or(USAGE);
             match arg.as_str() {
@@ -284,18 +293,28 @@ impl Options {
                         other => return Err(format!("--fusion {other}: {USAGE}").into()),
                     });
                 }
+                "--inflation" => {
+                    let v = value()?;
+                    let l = v
+                        .parse::<f32>()
+                        .map_err(|_| format!("--inflation {v}: {USAGE}"))?;
+                    inflation = Some(l);
+                }
                 "--model" => model = Some(PathBuf::from(value()?)),
                 "--recording" => recording = Some(PathBuf::from(value()?)),
                 _ if dir.is_none() && !arg.starts_with("--") => dir = Some(PathBuf::from(arg)),
                 _ => return Err(USAGE.into()),
             }
         }
-        if fusion.is_some() && model.is_some() {
-            return Err("--fusion is the synthetic model's; a --model has its own".into());
+        if (fusion.is_some() || inflation.is_some()) && model.is_some() {
+            return Err(
+                "--fusion and --inflation are the synthetic model's; a --model has its own".into(),
+            );
         }
         Ok(Self {
             dir: dir.ok_or(USAGE)?,
             fusion: fusion.unwrap_or(Fusion::Diagonal),
+            inflation,
             model,
             recording,
         })
@@ -303,7 +322,11 @@ impl Options {
 }
 
 /// The synthetic model's file, of demos at `rate_hz`, and its measurement variance R.
-fn synthetic_model(fusion: Fusion, rate_hz: u32) -> Result<(Vec<u8>, Vec<f32>), Box<dyn Error>> {
+fn synthetic_model(
+    fusion: Fusion,
+    inflation: Option<f32>,
+    rate_hz: u32,
+) -> Result<(Vec<u8>, Vec<f32>), Box<dyn Error>> {
     let mut rng = Pcg32::new(SEED, 1);
     let mut ensemble = Vec::with_capacity(SYNTHETIC_E * SYNTHETIC_N);
     let mut variance = vec![0.0; SYNTHETIC_M];
@@ -321,7 +344,7 @@ fn synthetic_model(fusion: Fusion, rate_hz: u32) -> Result<(Vec<u8>, Vec<f32>), 
     variance
         .iter_mut()
         .for_each(|r| *r += SENSOR_NOISE * SENSOR_NOISE);
-    let params = params(&variance, fusion, rate_hz)?;
+    let params = params(&variance, fusion, inflation, rate_hz)?;
     let mut bytes = vec![0u8; model::encoded_len(&params)?];
     let len = model::encode(&params, &ensemble, &mut bytes)?;
     bytes.truncate(len);
@@ -468,7 +491,7 @@ fn run() -> Result<(), Box<dyn Error>> {
             (bytes, None)
         }
         None => {
-            let (bytes, variance) = synthetic_model(options.fusion, RATE_HZ)?;
+            let (bytes, variance) = synthetic_model(options.fusion, options.inflation, RATE_HZ)?;
             (bytes, Some(variance))
         }
     };
@@ -552,7 +575,7 @@ mod tests {
     /// the image's RATE_HZ, and refused such a model).
     #[test]
     fn the_replay_runs_the_loop_at_the_images_rate() {
-        let (model, _) = synthetic_model(Fusion::Diagonal, 100).unwrap();
+        let (model, _) = synthetic_model(Fusion::Diagonal, None, 100).unwrap();
         let (rows, _) = synthetic_recording();
         let replay = replay(&model, &rows[..30 * M], 100).unwrap();
         assert_eq!(replay.counters.commands, 30);
@@ -569,7 +592,7 @@ mod tests {
     /// them in (the boot had named only N).
     #[test]
     fn a_model_of_another_size_names_every_size_to_change() {
-        let (mut model, _) = synthetic_model(Fusion::Diagonal, RATE_HZ).unwrap();
+        let (mut model, _) = synthetic_model(Fusion::Diagonal, None, RATE_HZ).unwrap();
         let path = std::path::Path::new("iiwa.tdm");
         assert_eq!(size_mismatch(path, &model), None);
         // The header as a bigger f64 model has it: N and E at bytes 16..24, the scalar at 6;

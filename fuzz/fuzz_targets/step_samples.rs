@@ -43,6 +43,7 @@ fn small(
     noise: Noise<f32>,
     gate: Option<f32>,
     fusion: Fusion,
+    inflation: Option<f32>,
 ) -> F {
     let layout = Layout {
         spaces: heapless::Vec::from_slice(spaces).expect("spaces"),
@@ -69,6 +70,7 @@ fn small(
         fusion,
         seed: 7,
         rate_millihertz: Some(120_000),
+        inflation,
     };
     Filter::new(params, (ensemble, vec![0.0; e * m], vec![0.0; m * n])).expect("valid filter")
 }
@@ -101,8 +103,10 @@ fn build(which: u8) -> F {
             },
             None,
             Fusion::Diagonal,
+            None,
         ),
-        // LMO of order 2, full fusion, a gate, every noise on.
+        // LMO of order 2, full fusion, a gate, every noise on, an inflation (M = 2: the
+        // entry-by-entry update).
         2 => small(
             &[
                 space(Role::Observed, 2, 6, 0.02),
@@ -119,8 +123,10 @@ fn build(which: u8) -> F {
             },
             Some(25.0),
             Fusion::Full,
+            Some(1.05),
         ),
-        // Two observed spaces, a normalised basis, an `Other` space, diagonal fusion with LMO.
+        // Two observed spaces, a normalised basis, an `Other` space, diagonal fusion with LMO,
+        // an inflation (M = 3, N = 37: the blocked update and its tail).
         3 => {
             let mut observed = space(Role::Observed, 2, 8, 0.01);
             observed.basis.normalized = true;
@@ -144,6 +150,7 @@ fn build(which: u8) -> F {
                 },
                 None,
                 Fusion::Diagonal,
+                Some(1.01),
             )
         }
         // The smallest: two members, one basis function, a tight gate.
@@ -162,6 +169,7 @@ fn build(which: u8) -> F {
             },
             Some(1.0),
             Fusion::Full,
+            None,
         ),
     }
 }

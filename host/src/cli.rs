@@ -710,6 +710,16 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
         )
     );
     let _ = writeln!(s, "fusion       {}", fusion_key(p.fusion));
+    let _ = writeln!(
+        s,
+        "inflation    {}",
+        p.inflation
+            .filter(|&l| l != T::ONE)
+            .map_or("off".into(), |l| format!(
+                "{} (each update spreads the members about their mean by it)",
+                shortest(l)
+            ))
+    );
     let _ = writeln!(s, "seed         {}", p.seed);
     let _ = writeln!(
         s,
@@ -728,6 +738,7 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
             .map(|s| usize::from(s.dofs)),
         rate_hz: rate,
         full_fusion: p.fusion == tandem_core::Fusion::Full,
+        inflation: p.inflation.is_some_and(|l| l != T::ONE),
     };
     match crate::board::verdict(&needs) {
         Ok(line) => {

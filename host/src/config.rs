@@ -138,6 +138,9 @@ pub struct FilterConfig {
     /// `diagonal` (eq. 7 per joint) or `full` (product of Gaussians).
     #[serde(default = "default_fusion")]
     pub fusion: String,
+    /// Multiplicative ensemble inflation λ after each update, 1 ..= 2; 1 turns it off.
+    #[serde(default = "default_inflation")]
+    pub inflation: f64,
 }
 
 fn default_rate() -> f64 {
@@ -170,6 +173,9 @@ fn default_vmin() -> f64 {
 fn default_vmax() -> f64 {
     2.0
 }
+fn default_inflation() -> f64 {
+    1.0
+}
 fn default_fusion() -> String {
     "diagonal".into()
 }
@@ -194,6 +200,7 @@ impl Default for FilterConfig {
             phase_velocity_max: default_vmax(),
             gate: 0.0,
             fusion: default_fusion(),
+            inflation: default_inflation(),
         }
     }
 }
@@ -490,6 +497,13 @@ impl Config {
                 crate::error::count(observed, "observed dof"),
                 crate::error::count(observed, "degree"),
                 chi_square_quantile(observed, 0.999),
+            ));
+        }
+        if !(f.inflation.is_finite() && (1.0..=2.0).contains(&f.inflation)) {
+            return Err(format!(
+                "filter.inflation = {}: need 1 ..= 2 (1 turns inflation off; a few thousandths \
+                 above 1 is the usual range, host/CONFIG.md)",
+                compact(f.inflation)
             ));
         }
         parse_fusion(&f.fusion)?;
@@ -1275,6 +1289,18 @@ mod tests {
                 "[lmo]",
                 "[filter]\ngate = -1e300\n\n[lmo]",
                 "filter.gate = -1e300: must be ≥ 0 (0 turns gating off)",
+            ),
+            (
+                "[lmo]",
+                "[filter]\ninflation = 0.99\n\n[lmo]",
+                "filter.inflation = 0.99: need 1 ..= 2 (1 turns inflation off; a few thousandths \
+                 above 1 is the usual range, host/CONFIG.md)",
+            ),
+            (
+                "[lmo]",
+                "[filter]\ninflation = nan\n\n[lmo]",
+                "filter.inflation = NaN: need 1 ..= 2 (1 turns inflation off; a few thousandths \
+                 above 1 is the usual range, host/CONFIG.md)",
             ),
         ];
         for (from, to, message) in cases {
