@@ -77,6 +77,9 @@ const METHOD_COLOURS: [(&str, usize); 12] = [
 ];
 
 /// The LMO-order figure's line of the LMO map alone, and its colour (no method's).
+/// A phase band that holds the truth on fewer of the samples than this is far too narrow: the
+/// report then names what widens the ensemble's bands (a calibrated one holds 0.95).
+const NARROW_BAND: f64 = 0.8;
 const LMO_MAP_LINE: &str = "LMO map alone (ξ^J*, eq. 33)";
 const LMO_MAP_COLOUR: RGBColor = RGBColor(0, 128, 128);
 
@@ -581,11 +584,29 @@ fn setup(eval: &Evaluation) -> String {
         .filter_map(|(m, f)| Some(format!("{m} {:.0} %", 100.0 * f.phase_band_coverage?)))
         .collect();
     if !coverage.is_empty() {
+        // The ensemble's own bands, when they are far too narrow: what widens them.
+        let narrow = ["enkf", "fusion"].iter().any(|m| {
+            eval.methods
+                .get(*m)
+                .and_then(|f| f.phase_band_coverage)
+                .is_some_and(|c| c < NARROW_BAND)
+        });
+        let inflation = if !narrow {
+            ""
+        } else if eval
+            .config
+            .as_ref()
+            .is_some_and(|c| c.filter.inflation > 1.0)
+        {
+            " (this config's `[filter] inflation` is not enough for it)"
+        } else {
+            " (`[filter] inflation`, host/CONFIG.md, widens the ensemble's bands)"
+        };
         let _ = writeln!(
             s,
             "- the ±2σ phase bands hold the true phase k/(T−1) on {} of the test samples, \
              where a calibrated Gaussian's would hold 95 %: below that, the band is \
-             overconfident",
+             overconfident{inflation}",
             coverage.join(", ")
         );
     }
