@@ -13,12 +13,11 @@
 #   board/size.sh --assets DIR       build with DIR's model.tdm and recording.f32 in place of
 #                                    board/assets' (TANDEM_BOARD_ASSETS), compare the run with
 #                                    DIR/expected.f32 (e.g. a folder make_assets wrote)
-#   board/size.sh --check-figures diagonal|full|inflation
+#   board/size.sh --check-figures diagonal|full
 #                                    as --instructions, and fail when the largest step, the
 #                                    stack high-water mark or the other RAM is more than 2 % off
 #                                    what host/src/board.rs quotes for that fusion (the figures
-#                                    `tandem inspect` prints); `full` wants full-fusion assets,
-#                                    `inflation` diagonal ones with an inflation
+#                                    `tandem inspect` prints); `full` wants full-fusion assets
 #
 # Needs only cargo and python3 (the ELF is parsed with Python's standard library). Where the
 # `unicorn` Python package is installed, the image is also run (emulate.py) and the stack
@@ -38,8 +37,8 @@ while [ $# -gt 0 ]; do
         --deny-over-budget) count=--deny-over-budget ;;
         --check-figures)
             case "${2:-}" in
-                diagonal | full | inflation) ;;
-                *) echo "error: --check-figures needs diagonal, full or inflation" >&2; exit 2 ;;
+                diagonal | full) ;;
+                *) echo "error: --check-figures needs diagonal or full" >&2; exit 2 ;;
             esac
             [ "$count" = --no-count ] && count=
             args+=(--check-figures "$2")
@@ -190,17 +189,14 @@ elif check is not None:
     q = quoted_figures()
     full = check == "full"
     stack_name = "FULL_FUSION_STACK_BYTES" if full else "DIAGONAL_STACK_BYTES"
-    step = (("INFLATION_STEP_INSTRUCTIONS", q["INFLATION_STEP_INSTRUCTIONS"])
-            if check == "inflation"
-            else (f"STEP_INSTRUCTIONS.{int(full)}", q["STEP_INSTRUCTIONS"][full]))
-    measured = [(*step, step_max), (stack_name, q[stack_name], stack)]
+    measured = [(f"STEP_INSTRUCTIONS.{int(full)}", q["STEP_INSTRUCTIONS"][full], step_max),
+                (stack_name, q[stack_name], stack)]
     if not full:
         # OTHER_RAM_BYTES: the RAM without TANDEM_OUTPUT, less the filter's storage.
         storage = 4 * (q["E"] * q["N"] + q["E"] * q["M"] + q["M"] * q["N"])
         measured.append(("OTHER_RAM_BYTES", q["OTHER_RAM_BYTES"],
                          static_ram - output + stack - storage))
-    what = "an inflation" if check == "inflation" else f"the {check} fusion"
-    print(f"figures host/src/board.rs quotes for {what} (tandem inspect):")
+    print(f"figures host/src/board.rs quotes for the {check} fusion (tandem inspect):")
     off = []
     for name, quote, got in measured:
         good = abs(got - quote) <= 0.02 * quote

@@ -457,6 +457,12 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
                 }
             }
         }
+        // Relaxation to the prior perturbations: each member's ν moved toward their mean, so
+        // that X + K ν moves the members' deviations 1 − α of the way (`Params::relaxation`).
+        // A convex combination of the ν, so `largest` still bounds every |ν|.
+        if let Some(alpha) = self.params.relaxation {
+            relax(innovations, m, inv_e, alpha);
+        }
         let gain_max = T::abs_max(gain);
         let bound = gain_max * largest * T::from_usize(m);
         let head = head.unwrap_or_else(|| members_head_max(ensemble, n, start));
@@ -478,15 +484,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             self.params.phase_velocity_min,
             self.params.phase_velocity_max,
         );
-        // With an inflation, each entry then moves away from its centre c = x̄ + K ν̄ (the
-        // members' mean after the update, x̄ and ν̄ the means before it) to c + λ(x − c), in the
-        // same pass. λ = 1 moves no member (c + 1·(x − c) would still round some entries).
-        if let Some(lambda) = self.params.inflation.filter(|&l| l != T::ONE) {
-            let centre_max = add_gain_inflating(ensemble, gain, innovations, n, m, lambda, inv_e);
-            // |c + λ(x − c)| ≤ λ|x| + (λ − 1)|c|, |x| within the bound above.
-            self.weights_bound = (lambda * self.weights_bound + (lambda - T::ONE) * centre_max)
-                * (T::ONE + T::from_usize(16) * T::EPSILON);
-        } else if !(m == 3 && add_gain3(ensemble, gain, innovations, n)) {
+        if !(m == 3 && add_gain3(ensemble, gain, innovations, n)) {
             for (x, nu) in ensemble
                 .chunks_exact_mut(n)
                 .zip(innovations.chunks_exact(m))
@@ -1375,348 +1373,26 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
     true
 }
 
-/// Multiplicative ensemble inflation ([`crate::Params::inflation`]) as the update applies it.
-///
-/// Each entry x of each member goes to c + λ(x + Σ_d ν_d k_d − c), about its centre c =
-/// x̄ + Σ_d ν̄_d k_d (the members' mean after the update: x̄ the entry's mean before it, ν̄ the
-/// mean perturbed innovation), computed as (((1 − λ)c + λx) + ν_0 λk_0) + ν_1 λk_1 + …: one
-/// multiply-add per entry more than the update alone (on the board's VFP a `VMLA`, which
-/// rounds as a multiply then an add do).
-struct Inflation<T> {
-    lambda: T,
-    inv_e: T,
-    nu: [T; MAX_DOFS],
-}
-
-impl<T: Real> Inflation<T> {
-    /// ν̄ from the perturbed innovations (M = `m` values per member), each dof's sum over the
-    /// members in order.
-    fn new(lambda: T, inv_e: T, innovations: &[T], m: usize) -> Self {
-        let mut nu = [T::ZERO; MAX_DOFS];
-        if m == 3 {
-            // The same sums, in registers (in `nu` each member's waited on the last's store).
-            let mut sums = [T::ZERO; 3];
-            for h in innovations.chunks_exact(3) {
-                for (s, &v) in sums.iter_mut().zip(h) {
-                    *s += v;
-                }
-            }
-            nu[..3].copy_from_slice(&sums);
-        } else {
-            for h in innovations.chunks_exact(m.max(1)) {
-                for (s, &v) in nu.iter_mut().zip(h) {
-                    *s += v;
-                }
-            }
-        }
-        for s in &mut nu {
-            *s *= inv_e;
-        }
-        Self { lambda, inv_e, nu }
-    }
-
-    /// An entry's (1 − λ)c from the members' `sum` of it before the update and its gains `k`
-    /// (one per dof, in dof order); |c| into `centre_max`.
-    #[inline(always)]
-    fn shift(&self, sum: T, k: impl Iterator<Item = T>, centre_max: &mut T) -> T {
-        let c = k
-            .zip(&self.nu)
-            .fold(sum * self.inv_e, |c, (g, &nu)| c + nu * g);
-        *centre_max = centre_max.max_of(c.abs());
-        (T::ONE - self.lambda) * c
-    }
-
-    /// [`Inflation::shift`] of `W` entries of three dofs at once from their `sums` and gains
-    /// `g`, the largest |c| kept in a register until the end.
-    #[cfg(not(target_arch = "arm"))]
-    #[inline(always)]
-    fn shifts<const W: usize>(&self, sums: [T; W], g: &[[T; W]; 3], centre_max: &mut T) -> [T; W] {
-        let nu = &self.nu;
-        let mut c = [T::ZERO; W];
-        for l in 0..W {
-            c[l] = sums[l] * self.inv_e + nu[0] * g[0][l] + nu[1] * g[1][l] + nu[2] * g[2][l];
-        }
-        let largest = c.iter().fold(*centre_max, |m, &v| m.max_of(v.abs()));
-        *centre_max = largest;
-        c.map(|c| (T::ONE - self.lambda) * c)
-    }
-}
-
-/// X ← X + K ν (eq. 29) with the inflation λ ([`Inflation`]). The blocked passes for M = 3
-/// (as [`add_gain3`] takes them), else [`add_gain_inflated`]; the same bits either way.
-/// Returns the largest |c|. Out of line, so that a model without an inflation keeps the
-/// update's code and stack as they were.
+/// ν_j ← ν̄ + (1 − α)(ν_j − ν̄) for the perturbed innovations (`m` per member), ν̄ their mean
+/// per dof, each dof's sum over the members in order ([`crate::Params::relaxation`]). A dof
+/// missing from the sample has ν = 0 in every member, and keeps it.
 #[inline(never)]
-fn add_gain_inflating<T: Real>(
-    ensemble: &mut [T],
-    gain: &[T],
-    nu: &[T],
-    n: usize,
-    m: usize,
-    lambda: T,
-    inv_e: T,
-) -> T {
-    let inflation = Inflation::new(lambda, inv_e, nu, m);
-    let mut centre_max = T::ZERO;
-    match three_rows(gain, n) {
-        #[cfg(not(target_arch = "arm"))]
-        Some(k) if m == 3 && n >= WIDE => {
-            add_gain3_wide_inflated::<T, WIDE>(ensemble, k, nu, n, &inflation, &mut centre_max);
-        }
-        Some(k) if m == 3 && n >= LANES => {
-            add_gain3_inflated(ensemble, k, nu, n, &inflation, &mut centre_max);
-        }
-        _ => add_gain_inflated(ensemble, gain, nu, n, m, &inflation, &mut centre_max),
-    }
-    centre_max
-}
-
-/// X ← X + K ν (eq. 29) with the inflation ([`Inflation`]), for any M, entry by entry (the
-/// members inner, as the entry's centre needs their sum first). The largest |c| goes into
-/// `centre_max`.
-fn add_gain_inflated<T: Real>(
-    ensemble: &mut [T],
-    gain: &[T],
-    nu: &[T],
-    n: usize,
-    m: usize,
-    inflation: &Inflation<T>,
-    centre_max: &mut T,
-) {
-    let (n, m) = (n.max(1), m.max(1));
-    let lambda = inflation.lambda;
-    let gains = |i: usize| {
-        gain.chunks_exact(n)
-            .map(move |row| row.get(i).copied().unwrap_or(T::ZERO))
-    };
-    for i in 0..n {
-        let sum = ensemble
-            .chunks_exact(n)
-            .fold(T::ZERO, |acc, x| acc + x.get(i).copied().unwrap_or(T::ZERO));
-        let shift = inflation.shift(sum, gains(i).take(m), centre_max);
-        for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(m)) {
-            let Some(xi) = x.get_mut(i) else {
-                continue;
-            };
-            let start = shift + lambda * *xi;
-            *xi = gains(i)
-                .zip(v)
-                .fold(start, |t, (g, &vd)| t + vd * (lambda * g));
-        }
-    }
-}
-
-/// `f` entry by entry of two blocks of `LANES`, written out (the board's size-optimised build
-/// keeps a loop over a block).
-#[inline(always)]
-fn zip_lanes<T: Copy>(a: [T; LANES], b: [T; LANES], f: impl Fn(T, T) -> T) -> [T; LANES] {
-    [
-        f(a[0], b[0]),
-        f(a[1], b[1]),
-        f(a[2], b[2]),
-        f(a[3], b[3]),
-        f(a[4], b[4]),
-        f(a[5], b[5]),
-        f(a[6], b[6]),
-        f(a[7], b[7]),
-    ]
-}
-
-/// [`add_gain3`] with the inflation in blocks of `LANES` entries: a pass over the members for
-/// the block's sums, then the update with its one multiply-add more per entry.
-fn add_gain3_inflated<T: Real>(
-    ensemble: &mut [T],
-    k: [&[T]; 3],
-    nu: &[T],
-    n: usize,
-    inflation: &Inflation<T>,
-    centre_max: &mut T,
-) {
-    let blocks = n / LANES * LANES;
-    let lambda = inflation.lambda;
-    let mut at = 0;
-    while at < blocks {
-        let [g0, g1, g2] = k.map(|row| lanes(row, at));
-        let mut sum = [T::ZERO; LANES];
-        for x in ensemble.chunks_exact(n) {
-            sum = zip_lanes(sum, lanes(x, at), |s, v| s + v);
-        }
-        let mut shift = sum;
-        for (l, s) in shift.iter_mut().enumerate() {
-            *s = inflation.shift(*s, [g0[l], g1[l], g2[l]].into_iter(), centre_max);
-        }
-        let scaled = |g: [T; LANES]| zip_lanes(g, g, |g, _| lambda * g);
-        let (h0, h1, h2) = (scaled(g0), scaled(g1), scaled(g2));
-        for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
-            let &[v0, v1, v2] = v else {
-                continue;
-            };
-            let y = madd(
-                madd(madd(madd(shift, lambda, lanes(x, at)), v0, h0), v1, h1),
-                v2,
-                h2,
-            );
-            put(x, at, y);
-        }
-        at += LANES;
-    }
-    add_gain3_tail_inflated::<T, LANES>(ensemble, k, nu, n, blocks, inflation, centre_max);
-}
-
-/// The entries from `from` on (fewer than `W`) of [`add_gain3_inflated`]: the same arithmetic
-/// per entry, the members outer.
-fn add_gain3_tail_inflated<T: Real, const W: usize>(
-    ensemble: &mut [T],
-    k: [&[T]; 3],
-    nu: &[T],
-    n: usize,
-    from: usize,
-    inflation: &Inflation<T>,
-    centre_max: &mut T,
-) {
-    if from >= n {
-        return;
-    }
-    let lambda = inflation.lambda;
-    // The tail's shifts and scaled gains in arrays of W from its first entry (a slice among
-    // them had kept the host's loop from being vectorised).
-    let mut shift = [T::ZERO; W];
-    for x in ensemble.chunks_exact(n) {
-        for (s, &v) in shift.iter_mut().zip(x.get(from..).unwrap_or(&[])) {
+fn relax<T: Real>(innovations: &mut [T], m: usize, inv_e: T, alpha: T) {
+    let m = m.max(1);
+    let mut mean = [T::ZERO; MAX_DOFS];
+    for h in innovations.chunks_exact(m) {
+        for (s, &v) in mean.iter_mut().zip(h) {
             *s += v;
         }
     }
-    let mut h = [[T::ZERO; W]; 3];
-    for (h, row) in h.iter_mut().zip(k) {
-        for (t, &g) in h.iter_mut().zip(row.get(from..).unwrap_or(&[])) {
-            *t = g;
+    for s in &mut mean {
+        *s *= inv_e;
+    }
+    let keep = T::ONE - alpha;
+    for h in innovations.chunks_exact_mut(m) {
+        for (v, &mu) in h.iter_mut().zip(&mean) {
+            *v = mu + keep * (*v - mu);
         }
-    }
-    for (l, s) in shift.iter_mut().enumerate().take(n - from) {
-        *s = inflation.shift(*s, [h[0][l], h[1][l], h[2][l]].into_iter(), centre_max);
-    }
-    for t in h.iter_mut().flatten() {
-        *t = lambda * *t;
-    }
-    for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
-        let (&[v0, v1, v2], Some(x)) = (v, x.get_mut(from..)) else {
-            continue;
-        };
-        let terms = h[0].iter().zip(&h[1]).zip(&h[2]).zip(&shift);
-        for (xi, (((&g0, &g1), &g2), &s)) in x.iter_mut().zip(terms) {
-            *xi = s + lambda * *xi + v0 * g0 + v1 * g1 + v2 * g2;
-        }
-    }
-}
-
-/// [`add_gain3_inflated`] in blocks of `W` entries (N ≥ `W`): the same arithmetic per entry.
-/// The blocks' sums are taken four blocks a pass (one chain of additions per block, in member
-/// order, which one block alone leaves the CPU waiting on).
-#[cfg(not(target_arch = "arm"))]
-fn add_gain3_wide_inflated<T: Real, const W: usize>(
-    ensemble: &mut [T],
-    k: [&[T]; 3],
-    nu: &[T],
-    n: usize,
-    inflation: &Inflation<T>,
-    centre_max: &mut T,
-) {
-    let blocks = n / W;
-    let full = blocks * W;
-    if full < n {
-        // First (the whole blocks' entries still as they were): the last W entries' sums and
-        // shifts (again for some of the last whole block's: the same values); the update of
-        // the entries past `full` member by member, from arrays that start at the first of
-        // them (slices had kept the loop from being vectorised).
-        let last = n - W;
-        let [sum] = member_sums::<T, W, 1>(ensemble, n, [last]);
-        let g: [[T; W]; 3] = k.map(|row| block(row, last));
-        let shift = inflation.shifts(sum, &g, centre_max);
-        let lambda = inflation.lambda;
-        let from = |v: &[T; W]| -> [T; W] {
-            let mut t = [T::ZERO; W];
-            for (t, &v) in t.iter_mut().zip(v.get(full - last..).unwrap_or(&[])) {
-                *t = v;
-            }
-            t
-        };
-        let (st, h) = (from(&shift), g.map(|row| from(&row).map(|g| lambda * g)));
-        for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
-            let (&[v0, v1, v2], Some(x)) = (v, x.get_mut(full..)) else {
-                continue;
-            };
-            let terms = h[0].iter().zip(&h[1]).zip(&h[2]).zip(&st);
-            for (xi, (((&g0, &g1), &g2), &s)) in x.iter_mut().zip(terms) {
-                *xi = s + lambda * *xi + v0 * g0 + v1 * g1 + v2 * g2;
-            }
-        }
-    }
-    let mut b = 0;
-    while b + 4 <= blocks {
-        let at = [b * W, (b + 1) * W, (b + 2) * W, (b + 3) * W];
-        let sums = member_sums::<T, W, 4>(ensemble, n, at);
-        for (&at, sum) in at.iter().zip(sums) {
-            update_block_inflated(ensemble, k, nu, n, at, sum, inflation, centre_max);
-        }
-        b += 4;
-    }
-    while b < blocks {
-        let [sum] = member_sums::<T, W, 1>(ensemble, n, [b * W]);
-        update_block_inflated(ensemble, k, nu, n, b * W, sum, inflation, centre_max);
-        b += 1;
-    }
-}
-
-/// Each member's `W` entries from each of `at`, summed over the members in order: `G` blocks
-/// side by side.
-#[cfg(not(target_arch = "arm"))]
-#[inline(always)]
-fn member_sums<T: Real, const W: usize, const G: usize>(
-    ensemble: &[T],
-    n: usize,
-    at: [usize; G],
-) -> [[T; W]; G] {
-    let mut sums = [[T::ZERO; W]; G];
-    for x in ensemble.chunks_exact(n) {
-        for (s, &a) in sums.iter_mut().zip(&at) {
-            let v: [T; W] = block(x, a);
-            for l in 0..W {
-                s[l] += v[l];
-            }
-        }
-    }
-    sums
-}
-
-/// The inflated update of the `W` entries from `at` of every member, from their sums.
-#[allow(clippy::too_many_arguments)]
-#[cfg(not(target_arch = "arm"))]
-#[inline(always)]
-fn update_block_inflated<T: Real, const W: usize>(
-    ensemble: &mut [T],
-    k: [&[T]; 3],
-    nu: &[T],
-    n: usize,
-    at: usize,
-    sum: [T; W],
-    inflation: &Inflation<T>,
-    centre_max: &mut T,
-) {
-    let lambda = inflation.lambda;
-    let mut g: [[T; W]; 3] = k.map(|row| block(row, at));
-    let shift = inflation.shifts(sum, &g, centre_max);
-    for t in g.iter_mut().flatten() {
-        *t = lambda * *t;
-    }
-    for (x, v) in ensemble.chunks_exact_mut(n).zip(nu.chunks_exact(3)) {
-        let &[v0, v1, v2] = v else {
-            continue;
-        };
-        let mut y: [T; W] = block(x, at);
-        for l in 0..W {
-            y[l] = shift[l] + lambda * y[l] + v0 * g[0][l] + v1 * g[1][l] + v2 * g[2][l];
-        }
-        put_block(x, at, y);
     }
 }
 
@@ -2038,71 +1714,6 @@ mod tests {
                 }
             }
         }
-    }
-
-    /// The inflated update's passes (host blocks of 16 with their tail, the board's blocks of
-    /// 8 with theirs) give the entry-by-entry pass's bits for every N either side of the block
-    /// widths, with the same largest |c|, and that is c + λ(x + Kν − c) about the members'
-    /// mean c, up to rounding.
-    #[test]
-    fn every_inflated_update_pass_gives_the_same_bits() {
-        let lambda = 1.25f32;
-        for n in [8, 9, 15, 16, 17, 31, 32, 37, 64, 65, 158] {
-            for e in [2, 5, 45] {
-                let x = values(e * n, (n * 7 + e) as u64, 0.3);
-                let gain = values(3 * n, n as u64, 0.0);
-                let nu = values(3 * e, e as u64, 0.0);
-                let inflation = Inflation::new(lambda, 1.0 / e as f32, &nu, 3);
-                let mut want = x.clone();
-                let mut want_max = 0.0f32;
-                add_gain_inflated(&mut want, &gain, &nu, n, 3, &inflation, &mut want_max);
-                let Some(k) = three_rows(&gain, n) else {
-                    panic!("three rows");
-                };
-                let mut blocked = x.clone();
-                let mut blocked_max = 0.0f32;
-                add_gain3_inflated(&mut blocked, k, &nu, n, &inflation, &mut blocked_max);
-                assert_eq!(bits(&blocked), bits(&want), "n {n}, e {e}: blocks of 8");
-                assert_eq!(blocked_max.to_bits(), want_max.to_bits());
-                if n >= WIDE {
-                    let mut wide = x.clone();
-                    let mut wide_max = 0.0f32;
-                    add_gain3_wide_inflated::<f32, WIDE>(
-                        &mut wide,
-                        k,
-                        &nu,
-                        n,
-                        &inflation,
-                        &mut wide_max,
-                    );
-                    assert_eq!(bits(&wide), bits(&want), "n {n}, e {e}: blocks of 16");
-                    assert_eq!(wide_max.to_bits(), want_max.to_bits());
-                }
-                // In f64: c + λ(t − c), t = x + Kν and c the mean of the t.
-                for i in 0..n {
-                    let t: std::vec::Vec<f64> = (0..e)
-                        .map(|j| {
-                            (0..3).fold(f64::from(x[j * n + i]), |t, d| {
-                                t + f64::from(nu[j * 3 + d]) * f64::from(gain[d * n + i])
-                            })
-                        })
-                        .collect();
-                    let c = t.iter().sum::<f64>() / e as f64;
-                    for (j, &t) in t.iter().enumerate() {
-                        let exact = c + f64::from(lambda) * (t - c);
-                        let got = f64::from(want[j * n + i]);
-                        assert!(
-                            (got - exact).abs() <= 1e-5 * (1.0 + exact.abs()),
-                            "n {n}, e {e}, member {j}, entry {i}: {got} against {exact}"
-                        );
-                    }
-                }
-            }
-        }
-    }
-
-    fn bits(values: &[f32]) -> std::vec::Vec<u32> {
-        values.iter().map(|v| v.to_bits()).collect()
     }
 
     /// The host's head maxima (a pass of its own, and the M = 3 cross-covariance's), which also

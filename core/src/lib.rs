@@ -53,7 +53,7 @@
 //!     fusion: Fusion::Diagonal,
 //!     seed: 1,
 //!     rate_millihertz: Some(100_000), // demos at 100 Hz
-//!     inflation: None,
+//!     relaxation: None,
 //! };
 //! let buffers = (ensemble, vec![0.0; e], vec![0.0; n]);
 //! let mut filter: Filter<f64, _, Pcg32> = Filter::new(params, buffers).unwrap();

@@ -5,9 +5,9 @@ use rand_core::{RngCore, SeedableRng};
 
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TNDM";
-/// The newest format version this build reads and writes. Version 4 adds the ensemble
-/// inflation after the rate ([`Params::inflation`]); a model without one is written as
-/// version 3, which readers of version 3 take, and files of version 3 and below are read
+/// The newest format version this build reads and writes. Version 4 adds the relaxation to
+/// the prior perturbations after the rate ([`Params::relaxation`]); a model without one is
+/// written as version 3, which readers of version 3 take, and files of version 3 and below are read
 /// without it. Version 3 adds the demos' rate after the body's other fields
 /// ([`Params::rate_millihertz`]); version 2 files are read without it. Version 2 stores
 /// each space's weights function after function (the in-memory layout, [`crate::Layout`]);
@@ -180,9 +180,9 @@ pub fn decode<T: Real>(bytes: &[u8], ensemble: &mut [T]) -> Result<Params<T>, Er
             postcard::take_from_bytes(rest).map_err(|_| Error::Body)?;
     }
     if header.version >= 4 {
-        (params.inflation, rest) = postcard::take_from_bytes(rest).map_err(|_| Error::Body)?;
-        // Version 4 is written only with an inflation: one without is a malformed body.
-        if params.inflation.is_none() {
+        (params.relaxation, rest) = postcard::take_from_bytes(rest).map_err(|_| Error::Body)?;
+        // Version 4 is written only with a relaxation: one without is a malformed body.
+        if params.relaxation.is_none() {
             return Err(Error::Body);
         }
     }
@@ -351,16 +351,16 @@ pub fn encode_with_metadata<T: Real>(
     Ok(total)
 }
 
-/// The version a model of `params` is written as: 4 with an inflation, else 3.
+/// The version a model of `params` is written as: 4 with a relaxation, else 3.
 fn version_of<T: Real>(params: &Params<T>) -> u16 {
-    if params.inflation.is_some() {
+    if params.relaxation.is_some() {
         VERSION
     } else {
         3
     }
 }
 
-/// The body: `params` in postcard, then its rate (version 3), then its inflation (version 4).
+/// The body: `params` in postcard, then its rate (version 3), then its relaxation (version 4).
 /// Returns its length, at most [`MAX_BODY`].
 fn write_body<T: Real>(params: &Params<T>, out: &mut [u8]) -> Result<usize, Error> {
     let limit = out.len().min(MAX_BODY);
@@ -373,9 +373,9 @@ fn write_body<T: Real>(params: &Params<T>, out: &mut [u8]) -> Result<usize, Erro
         .map_err(|_| Error::Body)?
         .len();
     let mut len = fields + rate;
-    if params.inflation.is_some() {
+    if params.relaxation.is_some() {
         let rest = out.get_mut(len..).unwrap_or_default();
-        len += postcard::to_slice(&params.inflation, rest)
+        len += postcard::to_slice(&params.relaxation, rest)
             .map_err(|_| Error::Body)?
             .len();
     }

@@ -54,14 +54,16 @@ pub struct Params<T> {
     /// not say (format versions 1 and 2). Written after the body's other fields (FORMAT.md).
     #[serde(skip)]
     pub rate_millihertz: Option<u32>,
-    /// Multiplicative ensemble inflation λ: after each update every member moves away from the
-    /// ensemble mean to x̄ + λ(x − x̄), entry by entry, against the spread an EnKF of few
-    /// members loses in its updates. `None` (or 1) leaves the members as the update made them.
-    /// It compounds over the updates where the samples do not pull the spread back in, so it is
-    /// kept at most 2 (`host/CONFIG.md` has what it did on the shipped datasets). Written after
-    /// the rate, format version 4 (FORMAT.md); a file of version 1 to 3 has none.
+    /// Relaxation to the prior perturbations α (Zhang, Snyder and Sun 2004), 0 < α ≤ 1: each
+    /// update moves the members' deviations from their mean only 1 − α of the way the EnKF
+    /// update would, against the spread an ensemble of few members loses in its updates. It
+    /// only slows the narrowing, so it cannot make the ensemble grow without bound (as a
+    /// multiplicative inflation does where the samples do not pull it in). Done on the perturbed
+    /// innovations: ν_j ← ν̄ + (1 − α)(ν_j − ν̄), then X ← X + K ν as without. `None` leaves
+    /// the update as it is. Written after the rate, format version 4 (FORMAT.md); a file of
+    /// version 1 to 3 has none.
     #[serde(skip)]
-    pub inflation: Option<T>,
+    pub relaxation: Option<T>,
 }
 
 impl<T: Real> Params<T> {
@@ -88,7 +90,8 @@ impl<T: Real> Params<T> {
             fusion: self.fusion,
             seed: self.seed,
             rate_millihertz: self.rate_millihertz,
-            inflation: self.inflation.map(c),
+            // A relaxation that rounds to 0 in `U` is none: 0 is not a valid one.
+            relaxation: self.relaxation.map(c).filter(|&a| a != U::ZERO),
         }
     }
 
@@ -98,7 +101,7 @@ impl<T: Real> Params<T> {
     /// [`Error::Layout`] for an invalid layout; [`Error::Dimension`] when R does not have one
     /// entry per observed dof; [`Error::Parameter`] for fewer than 2 members, a variance that is
     /// not finite and positive, a negative or non-finite noise, a bad phase-velocity range, a
-    /// gate that is not positive, a rate of 0 Hz, or an inflation that is not in 1 ..= 2.
+    /// gate that is not positive, a rate of 0 Hz, or a relaxation that is not in (0, 1].
     pub fn validate(&self) -> Result<(), Error> {
         self.layout.validate()?;
         let m = self.layout.observed_len();
@@ -121,9 +124,7 @@ impl<T: Real> Params<T> {
             && self.phase_velocity_max >= self.phase_velocity_min
             && self.gate.is_none_or(positive)
             && self.rate_millihertz != Some(0)
-            && self
-                .inflation
-                .is_none_or(|l| l >= T::ONE && l <= T::from_usize(2));
+            && self.relaxation.is_none_or(|a| a > T::ZERO && a <= T::ONE);
         if ok {
             Ok(())
         } else {

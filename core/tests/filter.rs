@@ -729,12 +729,12 @@ fn phase_and_velocity_stay_in_range_when_the_motion_runs_past_the_demonstrations
 }
 
 // ---------------------------------------------------------------------------------------------
-// 9. Ensemble inflation
+// 9. Relaxation to the prior perturbations
 
-/// One update from `x` with `inflation`, the filter's seed fixed: the members afterwards.
-fn updated(params: &tandem_core::Params<f64>, x: &[f64], inflation: Option<f64>) -> Vec<f64> {
+/// One update from `x` with `relaxation`, the filter's seed fixed: the members afterwards.
+fn updated(params: &tandem_core::Params<f64>, x: &[f64], relaxation: Option<f64>) -> Vec<f64> {
     let params = tandem_core::Params {
-        inflation,
+        relaxation,
         ..params.clone()
     };
     let mut f = filter_with(params, x.to_vec(), SharedDraws::seed(9));
@@ -742,43 +742,100 @@ fn updated(params: &tandem_core::Params<f64>, x: &[f64], inflation: Option<f64>)
     f.ensemble().to_vec()
 }
 
+/// Each entry's mean over the members (`n` values each).
+fn entry_means(x: &[f64], n: usize) -> Vec<f64> {
+    let e = (x.len() / n) as f64;
+    (0..n)
+        .map(|i| x.iter().skip(i).step_by(n).sum::<f64>() / e)
+        .collect()
+}
+
 #[test]
-fn inflation_moves_every_entry_away_from_the_members_mean_by_lambda() {
+fn relaxation_blends_the_deviations_before_and_after_the_update() {
     let (params, mut x) = family_model_long();
     let n = params.layout.state_len();
-    // Spread phases, so that the phase and its velocity have a spread to inflate too.
+    // Spread phases, so that the phase moves the members apart in the update too.
     for (j, m) in x.chunks_exact_mut(n).enumerate() {
         m[PHASE] = 0.3 + 0.002 * j as f64;
     }
     let plain = updated(&params, &x, None);
-    let inflated = updated(&params, &x, Some(1.25));
-    let e = plain.len() / n;
-    let mut spread = 0.0f64;
-    for i in 0..n {
-        let mean = (0..e).map(|j| plain[j * n + i]).sum::<f64>() / e as f64;
-        for j in 0..e {
-            let (p, q) = (plain[j * n + i], inflated[j * n + i]);
-            let mut want = mean + 1.25 * (p - mean);
-            if i == PHASE_VELOCITY {
-                // Back into the model's range, as after every update.
-                want = want.clamp(params.phase_velocity_min, params.phase_velocity_max);
-            }
+    let (before, after) = (entry_means(&x, n), entry_means(&plain, n));
+    for alpha in [0.4, 1.0] {
+        let relaxed = updated(&params, &x, Some(alpha));
+        let mean = entry_means(&relaxed, n);
+        let mut moved = 0.0f64;
+        // The phase and its velocity are put back into their ranges after the update: the
+        // rest, the LMO and the weights.
+        for i in 2..n {
             assert!(
-                (q - want).abs() <= 1e-12 * (1.0 + want.abs()),
-                "member {j} entry {i}: {q}, want {want}"
+                (mean[i] - after[i]).abs() <= 1e-12 * (1.0 + after[i].abs()),
+                "α {alpha}, entry {i}: mean {} against {}",
+                mean[i],
+                after[i]
             );
-            spread = spread.max((p - mean).abs());
+            for j in 0..plain.len() / n {
+                let (prior, post) = (x[j * n + i] - before[i], plain[j * n + i] - after[i]);
+                let want = alpha * prior + (1.0 - alpha) * post;
+                let got = relaxed[j * n + i] - mean[i];
+                assert!(
+                    (got - want).abs() <= 1e-10 * (1.0 + prior.abs() + post.abs()),
+                    "α {alpha}, member {j}, entry {i}: {got}, want {want}"
+                );
+                moved = moved.max((post - prior).abs());
+            }
         }
+        // Not vacuous: the update moved the deviations.
+        assert!(moved > 1e-4, "moved {moved}");
     }
-    // Not vacuous: the members differ.
-    assert!(spread > 1e-3, "spread {spread}");
 }
 
+/// The reason for a relaxation rather than a multiplicative inflation (which session 16 had
+/// first, and which made the weights' spread grow as λ^t where the samples do not pull it in:
+/// a hand held still after a `ur5` demo had the command drift 0.46 rad, then every update
+/// refused as an overflow): it only slows the narrowing, so holding still for 3000 samples
+/// leaves every weight's spread within a little of where it started (a perturbed-observation
+/// update may widen an entry by its sampling noise; 1.005³⁰⁰⁰ would be 3·10⁶) and every update
+/// taken.
 #[test]
-fn an_inflation_of_one_changes_no_bit() {
+fn a_relaxed_filter_holding_still_stays_as_wide_and_keeps_updating() {
     let (params, x) = family_model_long();
-    assert_eq!(
-        bits(&updated(&params, &x, None)),
-        bits(&updated(&params, &x, Some(1.0)))
+    let n = params.layout.state_len();
+    let start = params.layout.weights_offset(0);
+    let params = tandem_core::Params {
+        relaxation: Some(0.9),
+        ..params
+    };
+    let mut f = filter(params, x);
+    let spread = |f: &common::VecFilter<f64>| -> Vec<f64> {
+        let x = f.ensemble();
+        let mean = entry_means(x, n);
+        (start..n)
+            .map(|i| {
+                x.iter()
+                    .skip(i)
+                    .step_by(n)
+                    .map(|v| (v - mean[i]).powi(2))
+                    .sum::<f64>()
+            })
+            .collect()
+    };
+    let first = spread(&f);
+    let mut last = first.clone();
+    let mut widest = 0.0f64;
+    for k in 0..3000 {
+        f.predict();
+        let (status, _) = f.update(&[0.05, 1.01]).unwrap();
+        assert_eq!(status, Status::Accepted, "sample {k}");
+        last = spread(&f);
+        for (&a, &b) in last.iter().zip(&first) {
+            widest = widest.max(a / b);
+        }
+    }
+    // Sums of squares: 1.21 is a standard deviation 1.1 times the first.
+    assert!(widest < 1.21, "a weight's spread grew {widest} times");
+    // Not vacuous: the samples did narrow some weights.
+    assert!(
+        last.iter().zip(&first).any(|(a, b)| *a < 0.5 * b),
+        "no weight narrowed"
     );
 }

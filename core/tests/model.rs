@@ -104,7 +104,7 @@ fn round_trip<T: Real>() {
     for meta in [&b""[..], META] {
         let bytes = file::<T>(meta);
         let header = read_header(&bytes).unwrap();
-        // No inflation: version 3, which readers of version 3 take.
+        // No relaxation: version 3, which readers of version 3 take.
         assert_eq!(header.version, 3);
         assert_eq!(header.scalar, T::TAG);
         assert_eq!(header.total_len as usize, bytes.len());
@@ -638,7 +638,7 @@ fn version_1_files_load_with_their_weights_reordered() {
     // Neither older version says its rate.
     let unrated = Params {
         rate_millihertz: None,
-        inflation: None,
+        relaxation: None,
         ..params.clone()
     };
     let mut decoded = vec![0.0f64; 2 * n];
@@ -660,7 +660,7 @@ fn the_rate_is_kept_and_checked() {
     let encoded = |rate| {
         let p = Params {
             rate_millihertz: rate,
-            inflation: None,
+            relaxation: None,
             ..params.clone()
         };
         let mut out = vec![0u8; encoded_len(&p).unwrap()];
@@ -692,57 +692,63 @@ fn the_rate_is_kept_and_checked() {
     assert_eq!(decode(&v2, &mut decoded), Err(Error::Body));
 }
 
-/// An inflation is written after the rate as version 4, and read back; a model without one
-/// stays version 3 (what version-3 readers take). An inflation outside 1 ..= 2 is refused, and
+/// A relaxation is written after the rate as version 4, and read back; a model without one
+/// stays version 3 (what version-3 readers take). A relaxation outside (0, 1] is refused, and
 /// a version-4 file without one, or a version-3 file with one after its rate, is malformed.
 #[test]
-fn the_inflation_is_kept_as_version_4_and_checked() {
+fn the_relaxation_is_kept_as_version_4_and_checked() {
     let (params, ensemble) = small::<f32>();
-    let encoded = |inflation| {
+    let encoded = |relaxation| {
         let p = Params {
-            inflation,
+            relaxation,
             ..params.clone()
         };
         let mut out = vec![0u8; encoded_len(&p).unwrap()];
         encode(&p, &ensemble, &mut out).map(|len| out[..len].to_vec())
     };
-    for (inflation, version) in [
+    for (relaxation, version) in [
         (None, 3),
-        (Some(1.0), VERSION),
-        (Some(1.005), 4),
-        (Some(2.0), 4),
+        (Some(0.5), VERSION),
+        (Some(1e-30), 4),
+        (Some(1.0), 4),
     ] {
-        let bytes = encoded(inflation).unwrap();
+        let bytes = encoded(relaxation).unwrap();
         assert_eq!(
             read_header(&bytes).unwrap().version,
             version,
-            "{inflation:?}"
+            "{relaxation:?}"
         );
         let mut decoded = vec![0.0f32; ensemble.len()];
         let back = decode(&bytes, &mut decoded).unwrap();
-        assert_eq!(back.inflation, inflation);
+        assert_eq!(back.relaxation, relaxation);
         assert_eq!(back.rate_millihertz, params.rate_millihertz);
         assert_eq!(bits(&decoded), bits(&ensemble));
     }
-    for bad in [0.999, 2.001, f32::NAN, f32::INFINITY, -1.0] {
+    for bad in [0.0, -0.5, 1.001, f32::NAN, f32::INFINITY] {
         assert_eq!(encoded(Some(bad)), Err(Error::Parameter), "{bad}");
     }
-    // 1.5 written, then its last byte made 2.5's (f32 little-endian: 0x3fc00000, 0x40200000).
-    let mut high = encoded(Some(1.5)).unwrap();
+    // 0.5 written, then its last bytes made 1.5's (f32 little-endian: 0x3f000000, 0x3fc00000).
+    let mut high = encoded(Some(0.5)).unwrap();
     let body_end = HEADER_LEN + read_header(&high).unwrap().body_len as usize;
-    assert_eq!(&high[body_end - 5..body_end], &[1, 0, 0, 0xc0, 0x3f]);
-    high[body_end - 2..body_end].copy_from_slice(&[0x20, 0x40]);
+    assert_eq!(&high[body_end - 5..body_end], &[1, 0, 0, 0, 0x3f]);
+    high[body_end - 2] = 0xc0;
     reseal(&mut high);
     let mut decoded = vec![0.0f32; ensemble.len()];
     assert_eq!(decode(&high, &mut decoded), Err(Error::Parameter));
-    // Version 4 says an inflation follows the rate: a version-3 body under it is malformed.
+    // Version 4 says a relaxation follows the rate: a version-3 body under it is malformed.
     let mut v4 = encoded(None).unwrap();
     v4[4..6].copy_from_slice(&4u16.to_le_bytes());
     reseal(&mut v4);
     assert_eq!(decode(&v4, &mut decoded), Err(Error::Body));
     // And a version-3 file does not have one: one after its rate is left over.
-    let mut v3 = encoded(Some(1.5)).unwrap();
+    let mut v3 = encoded(Some(0.5)).unwrap();
     v3[4..6].copy_from_slice(&3u16.to_le_bytes());
     reseal(&mut v3);
     assert_eq!(decode(&v3, &mut decoded), Err(Error::Body));
+    // A relaxation that rounds to 0 in f32 is none: the f32 model is written as version 3.
+    let wide = Params {
+        relaxation: Some(1e-50),
+        ..params.cast::<f64>()
+    };
+    assert_eq!(wide.cast::<f32>().relaxation, None);
 }

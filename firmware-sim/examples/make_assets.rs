@@ -11,12 +11,13 @@
 //! ```text
 //! cargo run -p tandem-firmware-sim --example make_assets -- board/assets
 //! cargo run -p tandem-firmware-sim --example make_assets -- DIR --fusion full
-//! cargo run -p tandem-firmware-sim --example make_assets -- DIR --inflation 1.005
+//! cargo run -p tandem-firmware-sim --example make_assets -- DIR --relaxation 0.5
 //! cargo run -p tandem-firmware-sim --example make_assets -- DIR --model M.tdm [--recording R.f32]
 //! ```
 //!
 //! `--fusion full` gives the synthetic model the full-covariance fusion (default `diagonal`),
-//! `--inflation L` an ensemble inflation λ = L (`Params::inflation`; default none).
+//! `--relaxation A` a relaxation to the prior perturbations α = A (`Params::relaxation`;
+//! default none).
 //! `--model` takes a model file instead of the synthetic one (e.g. `tandem train`'s),
 //! `--recording` a recording instead of the synthetic one (any number of samples, M
 //! little-endian `f32` each, in the model's observed column order: `tandem infer --model M.tdm
@@ -225,7 +226,7 @@ fn member(latent: &Latent, len: usize) -> (Vec<f64>, Vec<f64>) {
 fn params(
     variance: &[f64],
     fusion: Fusion,
-    inflation: Option<f32>,
+    relaxation: Option<f32>,
     rate_hz: u32,
 ) -> Result<Params<f32>, Box<dyn Error>> {
     let mut spaces = heapless::Vec::new();
@@ -259,7 +260,7 @@ fn params(
         seed: SEED,
         // The recording's rate: the firmware checks it against its loop's at boot.
         rate_millihertz: Some(rate_hz * 1000),
-        inflation,
+        relaxation,
     })
 }
 
@@ -271,7 +272,7 @@ fn le_bytes(values: &[f32]) -> Vec<u8> {
 struct Options {
     dir: PathBuf,
     fusion: Fusion,
-    inflation: Option<f32>,
+    relaxation: Option<f32>,
     model: Option<PathBuf>,
     recording: Option<PathBuf>,
 }
@@ -279,10 +280,10 @@ struct Options {
 impl Options {
     fn parse() -> Result<Self, Box<dyn Error>> {
         const USAGE: &str = "usage: make_assets OUTPUT_DIR [--fusion diagonal|full] \
-                             [--inflation L] [--model MODEL.tdm] [--recording RECORDING.f32]";
+                             [--relaxation A] [--model MODEL.tdm] [--recording RECORDING.f32]";
         let mut args = std::env::args().skip(1);
         let mut dir = None;
-        let (mut fusion, mut inflation, mut model, mut recording) = (None, None, None, None);
+        let (mut fusion, mut relaxation, mut model, mut recording) = (None, None, None, None);
         while let Some(arg) = args.next() {
             let mut value = || args.next().ok_or(USAGE);
             match arg.as_str() {
@@ -293,12 +294,12 @@ impl Options {
                         other => return Err(format!("--fusion {other}: {USAGE}").into()),
                     });
                 }
-                "--inflation" => {
+                "--relaxation" => {
                     let v = value()?;
                     let l = v
                         .parse::<f32>()
-                        .map_err(|_| format!("--inflation {v}: {USAGE}"))?;
-                    inflation = Some(l);
+                        .map_err(|_| format!("--relaxation {v}: {USAGE}"))?;
+                    relaxation = Some(l);
                 }
                 "--model" => model = Some(PathBuf::from(value()?)),
                 "--recording" => recording = Some(PathBuf::from(value()?)),
@@ -306,15 +307,15 @@ impl Options {
                 _ => return Err(USAGE.into()),
             }
         }
-        if (fusion.is_some() || inflation.is_some()) && model.is_some() {
+        if (fusion.is_some() || relaxation.is_some()) && model.is_some() {
             return Err(
-                "--fusion and --inflation are the synthetic model's; a --model has its own".into(),
+                "--fusion and --relaxation are the synthetic model's; a --model has its own".into(),
             );
         }
         Ok(Self {
             dir: dir.ok_or(USAGE)?,
             fusion: fusion.unwrap_or(Fusion::Diagonal),
-            inflation,
+            relaxation,
             model,
             recording,
         })
@@ -324,7 +325,7 @@ impl Options {
 /// The synthetic model's file, of demos at `rate_hz`, and its measurement variance R.
 fn synthetic_model(
     fusion: Fusion,
-    inflation: Option<f32>,
+    relaxation: Option<f32>,
     rate_hz: u32,
 ) -> Result<(Vec<u8>, Vec<f32>), Box<dyn Error>> {
     let mut rng = Pcg32::new(SEED, 1);
@@ -344,7 +345,7 @@ fn synthetic_model(
     variance
         .iter_mut()
         .for_each(|r| *r += SENSOR_NOISE * SENSOR_NOISE);
-    let params = params(&variance, fusion, inflation, rate_hz)?;
+    let params = params(&variance, fusion, relaxation, rate_hz)?;
     let mut bytes = vec![0u8; model::encoded_len(&params)?];
     let len = model::encode(&params, &ensemble, &mut bytes)?;
     bytes.truncate(len);
@@ -491,7 +492,7 @@ fn run() -> Result<(), Box<dyn Error>> {
             (bytes, None)
         }
         None => {
-            let (bytes, variance) = synthetic_model(options.fusion, options.inflation, RATE_HZ)?;
+            let (bytes, variance) = synthetic_model(options.fusion, options.relaxation, RATE_HZ)?;
             (bytes, Some(variance))
         }
     };

@@ -43,7 +43,7 @@ fn small(
     noise: Noise<f32>,
     gate: Option<f32>,
     fusion: Fusion,
-    inflation: Option<f32>,
+    relaxation: Option<f32>,
 ) -> F {
     let layout = Layout {
         spaces: heapless::Vec::from_slice(spaces).expect("spaces"),
@@ -70,7 +70,7 @@ fn small(
         fusion,
         seed: 7,
         rate_millihertz: Some(120_000),
-        inflation,
+        relaxation,
     };
     Filter::new(params, (ensemble, vec![0.0; e * m], vec![0.0; m * n])).expect("valid filter")
 }
@@ -105,8 +105,7 @@ fn build(which: u8) -> F {
             Fusion::Diagonal,
             None,
         ),
-        // LMO of order 2, full fusion, a gate, every noise on, an inflation (M = 2: the
-        // entry-by-entry update).
+        // LMO of order 2, full fusion, a gate, every noise on, a relaxation.
         2 => small(
             &[
                 space(Role::Observed, 2, 6, 0.02),
@@ -123,10 +122,10 @@ fn build(which: u8) -> F {
             },
             Some(25.0),
             Fusion::Full,
-            Some(1.05),
+            Some(0.5),
         ),
         // Two observed spaces, a normalised basis, an `Other` space, diagonal fusion with LMO,
-        // an inflation (M = 3, N = 37: the blocked update and its tail).
+        // a relaxation that keeps every deviation (α = 1).
         3 => {
             let mut observed = space(Role::Observed, 2, 8, 0.01);
             observed.basis.normalized = true;
@@ -150,7 +149,7 @@ fn build(which: u8) -> F {
                 },
                 None,
                 Fusion::Diagonal,
-                Some(1.01),
+                Some(1.0),
             )
         }
         // The smallest: two members, one basis function, a tight gate.

@@ -24,18 +24,16 @@ pub const OTHER_RAM_BYTES: usize = 6_476;
 
 /// The largest filter step of the shipped image at the `ur5` size, in instructions, as
 /// `board/size.sh --deny-over-budget` measured it: diagonal fusion (the shipped assets) and
-/// `fusion = "full"` (a trained `ur5` model, `board/size.sh --assets`; board/README.md).
+/// `fusion = "full"` (`make_assets --fusion full`'s synthetic model, `board/size.sh --assets`;
+/// board/README.md). Session 16 (the relaxation's branch in the update): 259,096 and 432,244,
+/// from 257,876 and 431,329; with `[filter] relaxation` 262,283.
 ///
 /// This and the other measured figures here (`OTHER_RAM_BYTES`, the two stacks) are checked
 /// against the emulated image in CI: `board/size.sh --check-figures diagonal|full` fails when
-/// one is more than 2 % off. CI checks the full-fusion figures on `make_assets --fusion full`'s
-/// synthetic model, whose largest step (431,025) is within 0.1 % of the trained model's.
-pub const STEP_INSTRUCTIONS: (usize, usize) = (257_876, 431_329);
-/// The largest filter step with an ensemble inflation (diagonal fusion, the `ur5` size), in
-/// instructions: `make_assets --inflation 1.005`'s synthetic model, `board/size.sh --assets`.
-/// Each of the N·E entries takes one multiply-add more in the update and a pass of its own
-/// for the members' mean.
-pub const INFLATION_STEP_INSTRUCTIONS: usize = 315_177;
+/// one is more than 2 % off. CI checks the full-fusion figures on the synthetic model, whose
+/// largest step (431,025 in session 12) was within 0.1 % of a trained model's (431,329), and
+/// the diagonal figures once more on `make_assets --relaxation 0.5`'s.
+pub const STEP_INSTRUCTIONS: (usize, usize) = (259_096, 432_244);
 /// The budget the image is held to per step (issue 7): a quarter of a 120 Hz tick at 168 MHz.
 pub const STEP_BUDGET: usize = 300_000;
 /// The stack high-water mark of the full fusion at the `ur5` size, bytes.
@@ -79,8 +77,6 @@ pub struct Needs {
     pub rate_hz: Option<f64>,
     /// Whether the model asks for the full-covariance fusion (`fusion = "full"`).
     pub full_fusion: bool,
-    /// Whether the model has an ensemble inflation (`[filter] inflation`).
-    pub inflation: bool,
 }
 
 /// Whether the shipped image takes the model as is: `Ok` with the line saying so, or `Err`
@@ -206,60 +202,37 @@ pub fn verdict(needs: &Needs) -> Result<String, (String, Vec<String>)> {
         }
         Some(_) | None => {}
     }
-    // What the full fusion or an inflation costs there, for a model that asks for it.
-    let (diagonal, full) = STEP_INSTRUCTIONS;
-    let over = |what: &str, step: usize, more: &str| {
-        (
-            what.to_string(),
-            format!(
-                "a step takes about {} instructions there ({:.1} ms at 168 MHz and 1.3 cycles \
-                 an instruction), over the {} budget the image is held to (diagonal, without an \
-                 inflation: {}){more}",
-                thousands(step),
-                step as f64 * 1.3 / 168e3,
-                thousands(STEP_BUDGET),
-                thousands(diagonal),
-            ),
+    // What the full fusion costs there, for a model that asks for it.
+    let cost = needs.full_fusion.then(|| {
+        let (diagonal, full) = STEP_INSTRUCTIONS;
+        format!(
+            "a step takes about {} instructions there ({:.1} ms at 168 MHz and 1.3 cycles an \
+             instruction), over the {} budget the image is held to (diagonal: {}), and {} KiB \
+             of stack",
+            thousands(full),
+            full as f64 * 1.3 / 168e3,
+            thousands(STEP_BUDGET),
+            thousands(diagonal),
+            FULL_FUSION_STACK_BYTES / 1024
         )
-    };
-    let stack = format!(", and {} KiB of stack", FULL_FUSION_STACK_BYTES / 1024);
-    let cost = match (needs.full_fusion, needs.inflation) {
-        (false, false) => None,
-        (false, true) => Some(over("an inflation", INFLATION_STEP_INSTRUCTIONS, "")),
-        (true, inflation) => {
-            let more = if inflation {
-                format!(
-                    "{stack}; the inflation adds about {} more",
-                    thousands(INFLATION_STEP_INSTRUCTIONS - diagonal)
-                )
-            } else {
-                stack
-            };
-            let what = if inflation {
-                "fusion = \"full\" and an inflation"
-            } else {
-                "fusion = \"full\""
-            };
-            Some(over(what, full, &more))
-        }
-    };
+    });
     if changes.is_empty() {
         let rate = if needs.rate_hz.is_none() {
             format!(", if it was trained on {RATE_HZ} Hz demos (the file does not say its rate)")
         } else {
             String::new()
         };
-        let cost = cost.map_or_else(String::new, |(what, c)| format!("; but with {what} {c}"));
+        let cost = cost.map_or_else(String::new, |c| format!("; but with fusion = \"full\" {c}"));
         Ok(format!(
             "the shipped image takes this model as is{rate}: {shipped}; copy it to \
              board/assets/model.tdm and build (the emulated check also wants its expected.f32: \
              board/README.md, Other assets){cost}"
         ))
     } else {
-        if let Some((what, cost)) = cost {
+        if let Some(cost) = cost {
             changes.push(format!(
-                "{what}: {cost} (at the ur5 size); fusion = \"diagonal\" without an inflation \
-                 fits the budget"
+                "fusion = \"full\": {cost} (at the ur5 size); fusion = \"diagonal\" fits the \
+                 budget"
             ));
         }
         Err((

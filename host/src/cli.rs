@@ -712,13 +712,12 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
     let _ = writeln!(s, "fusion       {}", fusion_key(p.fusion));
     let _ = writeln!(
         s,
-        "inflation    {}",
-        p.inflation
-            .filter(|&l| l != T::ONE)
-            .map_or("off".into(), |l| format!(
-                "{} (each update spreads the members about their mean by it)",
-                shortest(l)
-            ))
+        "relaxation   {}",
+        p.relaxation.map_or("off".into(), |a| format!(
+            "{a} (each update keeps this share of the members' deviations from their mean as \
+             they were before it, the rest as the EnKF's update makes them)",
+            a = shortest(a)
+        ))
     );
     let _ = writeln!(s, "seed         {}", p.seed);
     let _ = writeln!(
@@ -738,7 +737,6 @@ fn inspect_in<T: Real>(file: &ModelFile, model: &Path) -> Result<String> {
             .map(|s| usize::from(s.dofs)),
         rate_hz: rate,
         full_fusion: p.fusion == tandem_core::Fusion::Full,
-        inflation: p.inflation.is_some_and(|l| l != T::ONE),
     };
     match crate::board::verdict(&needs) {
         Ok(line) => {

@@ -138,9 +138,9 @@ pub struct FilterConfig {
     /// `diagonal` (eq. 7 per joint) or `full` (product of Gaussians).
     #[serde(default = "default_fusion")]
     pub fusion: String,
-    /// Multiplicative ensemble inflation λ after each update, 1 ..= 2; 1 turns it off.
-    #[serde(default = "default_inflation")]
-    pub inflation: f64,
+    /// Relaxation to the prior perturbations α, 0 ..= 1; 0 turns it off.
+    #[serde(default)]
+    pub relaxation: f64,
 }
 
 fn default_rate() -> f64 {
@@ -173,9 +173,6 @@ fn default_vmin() -> f64 {
 fn default_vmax() -> f64 {
     2.0
 }
-fn default_inflation() -> f64 {
-    1.0
-}
 fn default_fusion() -> String {
     "diagonal".into()
 }
@@ -200,7 +197,7 @@ impl Default for FilterConfig {
             phase_velocity_max: default_vmax(),
             gate: 0.0,
             fusion: default_fusion(),
-            inflation: default_inflation(),
+            relaxation: 0.0,
         }
     }
 }
@@ -499,11 +496,11 @@ impl Config {
                 chi_square_quantile(observed, 0.999),
             ));
         }
-        if !(f.inflation.is_finite() && (1.0..=2.0).contains(&f.inflation)) {
+        if !(f.relaxation.is_finite() && (0.0..=1.0).contains(&f.relaxation)) {
             return Err(format!(
-                "filter.inflation = {}: need 1 ..= 2 (1 turns inflation off; a few thousandths \
-                 above 1 is the usual range, host/CONFIG.md)",
-                compact(f.inflation)
+                "filter.relaxation = {}: need 0 ..= 1 (0 turns it off, 1 keeps the members' \
+                 deviations from ever shrinking)",
+                compact(f.relaxation)
             ));
         }
         parse_fusion(&f.fusion)?;
@@ -1292,15 +1289,15 @@ mod tests {
             ),
             (
                 "[lmo]",
-                "[filter]\ninflation = 0.99\n\n[lmo]",
-                "filter.inflation = 0.99: need 1 ..= 2 (1 turns inflation off; a few thousandths \
-                 above 1 is the usual range, host/CONFIG.md)",
+                "[filter]\nrelaxation = 1.5\n\n[lmo]",
+                "filter.relaxation = 1.5: need 0 ..= 1 (0 turns it off, 1 keeps the members' \
+                 deviations from ever shrinking)",
             ),
             (
                 "[lmo]",
-                "[filter]\ninflation = nan\n\n[lmo]",
-                "filter.inflation = NaN: need 1 ..= 2 (1 turns inflation off; a few thousandths \
-                 above 1 is the usual range, host/CONFIG.md)",
+                "[filter]\nrelaxation = nan\n\n[lmo]",
+                "filter.relaxation = NaN: need 0 ..= 1 (0 turns it off, 1 keeps the members' \
+                 deviations from ever shrinking)",
             ),
         ];
         for (from, to, message) in cases {

@@ -292,13 +292,13 @@ mod tests {
     fn a_model_error_is_reported_once() {
         let err = anyhow::Error::from(Error::Model {
             path: "m.tdm".into(),
-            source: tandem_core::Error::Version { found: 4 },
+            source: tandem_core::Error::Version { found: 5 },
         });
-        assert_eq!(report(&err), "m.tdm: unsupported model format version 4");
+        assert_eq!(report(&err), "m.tdm: unsupported model format version 5");
         let err = err.context("loading the model");
         assert_eq!(
             report(&err),
-            "loading the model: m.tdm: unsupported model format version 4"
+            "loading the model: m.tdm: unsupported model format version 5"
         );
         let err = anyhow::Error::from(Error::Usage("no such config".into()));
         assert_eq!(report(&err), "no such config");

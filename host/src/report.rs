@@ -591,22 +591,23 @@ fn setup(eval: &Evaluation) -> String {
                 .and_then(|f| f.phase_band_coverage)
                 .is_some_and(|c| c < NARROW_BAND)
         });
-        let inflation = if !narrow {
+        let relaxation = if !narrow {
             ""
         } else if eval
             .config
             .as_ref()
-            .is_some_and(|c| c.filter.inflation > 1.0)
+            .is_some_and(|c| c.filter.relaxation > 0.0)
         {
-            " (this config's `[filter] inflation` is not enough for it)"
+            " (this config's `[filter] relaxation` is not enough for it)"
         } else {
-            " (`[filter] inflation`, host/CONFIG.md, widens the ensemble's bands)"
+            " (`[filter] relaxation`, host/CONFIG.md, keeps the ensemble's bands from narrowing \
+             as far)"
         };
         let _ = writeln!(
             s,
             "- the ±2σ phase bands hold the true phase k/(T−1) on {} of the test samples, \
              where a calibrated Gaussian's would hold 95 %: below that, the band is \
-             overconfident{inflation}",
+             overconfident{relaxation}",
             coverage.join(", ")
         );
     }

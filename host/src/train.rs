@@ -591,7 +591,7 @@ pub fn train(demos: &[Demo], config: &Config) -> Result<Model> {
         seed: config.seed,
         // Within the config's bounds (1 Hz ..= 1 MHz), so within u32 in millihertz.
         rate_millihertz: Some((config.rate_hz * 1000.0).round() as u32),
-        inflation: (config.filter.inflation != 1.0).then_some(config.filter.inflation),
+        relaxation: (config.filter.relaxation > 0.0).then_some(config.filter.relaxation),
     };
     check_noise(config, &params, &range)?;
     params

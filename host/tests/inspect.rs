@@ -134,50 +134,32 @@ fn inspect_says_what_the_full_fusion_costs_on_the_board() {
     );
     assert!(
         verdict.contains(
-            "but with fusion = \"full\" a step takes about 431,329 instructions there (3.3 ms at \
+            "but with fusion = \"full\" a step takes about 432,244 instructions there (3.3 ms at \
              168 MHz and 1.3 cycles an instruction), over the 300,000 budget the image is held \
-             to (diagonal, without an inflation: 257,876), and 11 KiB of stack"
+             to (diagonal: 259,096), and 11 KiB of stack"
         ),
         "{verdict}"
     );
 }
 
 #[test]
-fn inspect_shows_the_inflation_and_what_it_costs_on_the_board() {
+fn inspect_shows_the_relaxation() {
     let dir = tempfile::tempdir().unwrap();
     let text = inspect_ur5(dir.path(), &[]);
-    assert_eq!(line(&text, "inflation"), "inflation    off");
+    assert_eq!(line(&text, "relaxation"), "relaxation   off");
     let text = inspect_ur5(
         dir.path(),
-        &[("[lmo]", "[filter]\ninflation = 1.005\n\n[lmo]")],
+        &[("[lmo]", "[filter]\nrelaxation = 0.5\n\n[lmo]")],
     );
     assert_eq!(
-        line(&text, "inflation"),
-        "inflation    1.005 (each update spreads the members about their mean by it)"
+        line(&text, "relaxation"),
+        "relaxation   0.5 (each update keeps this share of the members' deviations from their \
+         mean as they were before it, the rest as the EnKF's update makes them)"
     );
-    let verdict = line(&text, "board image");
+    // It costs the board next to nothing: the image takes the model as it does without.
     assert!(
-        verdict.contains("the shipped image takes this model as is: Storage<f32, 158, 45, 3>")
-            && verdict.contains(
-                "but with an inflation a step takes about 315,177 instructions there (2.4 ms at \
-             168 MHz and 1.3 cycles an instruction), over the 300,000 budget the image is held \
-             to (diagonal, without an inflation: 257,876)"
-            ),
-        "{verdict}"
-    );
-    // Both: the full fusion's figure, and what the inflation adds.
-    let text = inspect_ur5(
-        dir.path(),
-        &[(
-            "[lmo]",
-            "[filter]\nfusion = \"full\"\ninflation = 1.005\n\n[lmo]",
-        )],
-    );
-    let verdict = line(&text, "board image");
-    assert!(
-        verdict.contains("but with fusion = \"full\" and an inflation a step takes about 431,329")
-            && verdict.contains("11 KiB of stack; the inflation adds about 57,301 more"),
-        "{verdict}"
+        line(&text, "board image").contains("the shipped image takes this model as is"),
+        "{text}"
     );
 }
 
@@ -209,8 +191,8 @@ fn inspect_says_what_to_change_for_a_model_the_board_image_cannot_take() {
         "of RAM, about 20 KiB with the rest of the image, of the board's 128 KiB",
         // (128 KiB − 20,048 B) / (6 joints · 4 B): what is left for the replay's record.
         "then has room for about 4626 samples of its recording",
-        "fusion = \"full\": a step takes about 431,329 instructions there",
-        "fusion = \"diagonal\" without an inflation fits the budget",
+        "fusion = \"full\": a step takes about 432,244 instructions there",
+        "fusion = \"diagonal\" fits the budget",
         "60 Hz",
         "RATE_HZ",
     ] {

@@ -229,7 +229,8 @@ fn the_report_says_how_its_figures_were_made() {
         "`mapped_joint_mae` in the JSON",
         "the ±2σ phase bands hold the true phase",
         // ur5's are far too narrow (0.67 at seed 2023): what widens them is named.
-        "overconfident (`[filter] inflation`, host/CONFIG.md, widens the ensemble's bands)",
+        "overconfident (`[filter] relaxation`, host/CONFIG.md, keeps the ensemble's bands from \
+         narrowing as far)",
     ] {
         assert!(report.contains(part), "`{part}` not in:\n{report}");
     }

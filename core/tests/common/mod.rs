@@ -81,7 +81,7 @@ impl Settings {
             fusion: self.fusion,
             seed: self.seed,
             rate_millihertz: Some(120_000),
-            inflation: None,
+            relaxation: None,
         }
     }
 }
