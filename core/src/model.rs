@@ -7,8 +7,8 @@ use rand_core::{RngCore, SeedableRng};
 pub const MAGIC: [u8; 4] = *b"TNDM";
 /// The newest format version this build reads and writes. Version 4 adds the relaxation to
 /// the prior perturbations after the rate ([`Params::relaxation`]); a model without one is
-/// written as version 3, which readers of version 3 take, and files of version 3 and below are read
-/// without it. Version 3 adds the demos' rate after the body's other fields
+/// written as version 3, which readers of version 3 take, and files of version 3 and below
+/// are read without it. Version 3 adds the demos' rate after the body's other fields
 /// ([`Params::rate_millihertz`]); version 2 files are read without it. Version 2 stores
 /// each space's weights function after function (the in-memory layout, [`crate::Layout`]);
 /// version 1 stored them dof after dof and is still read, its weights put in the new order as
