@@ -571,9 +571,17 @@ mod tests {
                 phases.push(k as f32 / 200.0);
             }
             phases.extend([-0.3, 1.4, f32::EPSILON, 1.0 - f32::EPSILON, 0.5 / 12.0]);
-            for chunk in phases.chunks(5) {
+            // Groups of phases near each other (their nearest centres the same or one apart)
+            // and far apart (a group's nearest centres anywhere).
+            let near = phases.chunks(5).map(<[f32]>::to_vec);
+            let far = (0..40).map(|g| {
+                (0..5)
+                    .map(|l| ((g * 37 + l * 61) % 97) as f32 / 96.0 * 1.2 - 0.1)
+                    .collect::<std::vec::Vec<f32>>()
+            });
+            for chunk in near.chain(far) {
                 let mut lanes = [0.0f32; 5];
-                for (l, &p) in lanes.iter_mut().zip(chunk) {
+                for (l, &p) in lanes.iter_mut().zip(&chunk) {
                     *l = p;
                 }
                 let mut out = [[f32::NAN; 5]; MAX_BASIS];
