@@ -459,9 +459,10 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         }
         // Relaxation to the prior perturbations: each member's ν moved toward their mean, so
         // that X + K ν moves the members' deviations 1 − α of the way (`Params::relaxation`).
-        // A convex combination of the ν, so `largest` still bounds every |ν|.
+        // `largest` then the largest of the new |ν| (NaN if one is not a number, which the
+        // check below refuses as an overflow): a convex combination of the ν, but rounded.
         if let Some(alpha) = self.params.relaxation {
-            relax(innovations, m, inv_e, alpha);
+            largest = relax(innovations, m, inv_e, alpha);
         }
         let gain_max = T::abs_max(gain);
         let bound = gain_max * largest * T::from_usize(m);
@@ -1373,27 +1374,31 @@ fn add_gain3<T: Real>(ensemble: &mut [T], gain: &[T], nu: &[T], n: usize) -> boo
     true
 }
 
-/// ν_j ← ν̄ + (1 − α)(ν_j − ν̄) for the perturbed innovations (`m` per member), ν̄ their mean
-/// per dof, each dof's sum over the members in order ([`crate::Params::relaxation`]). A dof
-/// missing from the sample has ν = 0 in every member, and keeps it.
+/// ν_j ← α ν̄ + (1 − α) ν_j for the perturbed innovations (`m` per member), ν̄ their mean per
+/// dof, Σ_j (ν_j / E) over the members in order ([`crate::Params::relaxation`]); returns the
+/// largest |ν| afterwards ([`Real::abs_max`]: NaN if one is NaN). Each term is scaled before
+/// it is added: no sum or difference of finite ν overflows to ∞ (a sum of E of them, or
+/// ν_j − ν̄, could, and ∞ − ∞ had filled the ensemble with NaN). A dof missing from the
+/// sample has ν = 0 in every member, and keeps it.
 #[inline(never)]
-fn relax<T: Real>(innovations: &mut [T], m: usize, inv_e: T, alpha: T) {
+fn relax<T: Real>(innovations: &mut [T], m: usize, inv_e: T, alpha: T) -> T {
     let m = m.max(1);
     let mut mean = [T::ZERO; MAX_DOFS];
     for h in innovations.chunks_exact(m) {
         for (s, &v) in mean.iter_mut().zip(h) {
-            *s += v;
+            *s += v * inv_e;
         }
     }
     for s in &mut mean {
-        *s *= inv_e;
+        *s *= alpha;
     }
     let keep = T::ONE - alpha;
     for h in innovations.chunks_exact_mut(m) {
         for (v, &mu) in h.iter_mut().zip(&mean) {
-            *v = mu + keep * (*v - mu);
+            *v = mu + keep * *v;
         }
     }
+    T::abs_max(innovations)
 }
 
 /// State entries per block of the host's passes over the ensemble: wide enough for 256- and

@@ -57,10 +57,10 @@ pub struct Params<T> {
     /// Relaxation to the prior perturbations α (Zhang, Snyder and Sun 2004), 0 < α ≤ 1: each
     /// update moves the members' deviations from their mean only 1 − α of the way the EnKF
     /// update would, against the spread an ensemble of few members loses in its updates. It
-    /// only slows the narrowing, so it cannot make the ensemble grow without bound (as a
-    /// multiplicative inflation does where the samples do not pull it in). Done on the perturbed
-    /// innovations: ν_j ← ν̄ + (1 − α)(ν_j − ν̄), then X ← X + K ν as without. `None` leaves
-    /// the update as it is. Written after the rate, format version 4 (FORMAT.md); a file of
+    /// only slows the update's narrowing (α = 1 stops it), so unlike a multiplicative inflation
+    /// it does not widen the ensemble where the samples do not pull it in. Done on the
+    /// perturbed innovations: ν_j ← α ν̄ + (1 − α) ν_j, then X ← X + K ν as without; 1 − α
+    /// must not round to 1. `None` leaves the update as it is. Written after the rate, format version 4 (FORMAT.md); a file of
     /// version 1 to 3 has none.
     #[serde(skip)]
     pub relaxation: Option<T>,
@@ -90,8 +90,9 @@ impl<T: Real> Params<T> {
             fusion: self.fusion,
             seed: self.seed,
             rate_millihertz: self.rate_millihertz,
-            // A relaxation that rounds to 0 in `U` is none: 0 is not a valid one.
-            relaxation: self.relaxation.map(c).filter(|&a| a != U::ZERO),
+            // A relaxation that does nothing in `U` (1 − α rounds to 1, α = 0 among them) is
+            // none: it is not a valid one.
+            relaxation: self.relaxation.map(c).filter(|&a| U::ONE - a != U::ONE),
         }
     }
 
@@ -101,7 +102,8 @@ impl<T: Real> Params<T> {
     /// [`Error::Layout`] for an invalid layout; [`Error::Dimension`] when R does not have one
     /// entry per observed dof; [`Error::Parameter`] for fewer than 2 members, a variance that is
     /// not finite and positive, a negative or non-finite noise, a bad phase-velocity range, a
-    /// gate that is not positive, a rate of 0 Hz, or a relaxation that is not in (0, 1].
+    /// gate that is not positive, a rate of 0 Hz, or a relaxation that is not in (0, 1] or so
+    /// small that 1 − α rounds to 1 (it would do nothing).
     pub fn validate(&self) -> Result<(), Error> {
         self.layout.validate()?;
         let m = self.layout.observed_len();
@@ -124,7 +126,9 @@ impl<T: Real> Params<T> {
             && self.phase_velocity_max >= self.phase_velocity_min
             && self.gate.is_none_or(positive)
             && self.rate_millihertz != Some(0)
-            && self.relaxation.is_none_or(|a| a > T::ZERO && a <= T::ONE);
+            && self
+                .relaxation
+                .is_none_or(|a| a > T::ZERO && a <= T::ONE && T::ONE - a != T::ONE);
         if ok {
             Ok(())
         } else {

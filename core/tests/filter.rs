@@ -792,22 +792,17 @@ fn relaxation_blends_the_deviations_before_and_after_the_update() {
 /// The reason for a relaxation rather than a multiplicative inflation (which session 16 had
 /// first, and which made the weights' spread grow as λ^t where the samples do not pull it in:
 /// a hand held still after a `ur5` demo had the command drift 0.46 rad, then every update
-/// refused as an overflow): it only slows the narrowing, so holding still for 3000 samples
-/// leaves every weight's spread within a little of where it started (a perturbed-observation
-/// update may widen an entry by its sampling noise; 1.005³⁰⁰⁰ would be 3·10⁶) and every update
-/// taken.
+/// refused as an overflow): it only slows the narrowing. Held still for 3000 samples, every
+/// update is taken, no weight's spread passes where it started (a perturbed-observation update
+/// may widen an entry by its sampling noise; 1.005³⁰⁰⁰ would be 3·10⁶), and the weights stay
+/// far wider than without it.
 #[test]
-fn a_relaxed_filter_holding_still_stays_as_wide_and_keeps_updating() {
+fn a_relaxed_filter_holding_still_narrows_more_slowly_and_keeps_updating() {
     let (params, x) = family_model_long();
     let n = params.layout.state_len();
     let start = params.layout.weights_offset(0);
-    let params = tandem_core::Params {
-        relaxation: Some(0.9),
-        ..params
-    };
-    let mut f = filter(params, x);
-    let spread = |f: &common::VecFilter<f64>| -> Vec<f64> {
-        let x = f.ensemble();
+    // Each weight's sum of squared deviations, and the median of their ratios to the first.
+    let spread = |x: &[f64]| -> Vec<f64> {
         let mean = entry_means(x, n);
         (start..n)
             .map(|i| {
@@ -819,23 +814,64 @@ fn a_relaxed_filter_holding_still_stays_as_wide_and_keeps_updating() {
             })
             .collect()
     };
-    let first = spread(&f);
-    let mut last = first.clone();
-    let mut widest = 0.0f64;
-    for k in 0..3000 {
-        f.predict();
-        let (status, _) = f.update(&[0.05, 1.01]).unwrap();
-        assert_eq!(status, Status::Accepted, "sample {k}");
-        last = spread(&f);
-        for (&a, &b) in last.iter().zip(&first) {
-            widest = widest.max(a / b);
+    let median_ratio = |relaxation: Option<f64>| -> f64 {
+        let params = tandem_core::Params {
+            relaxation,
+            ..params.clone()
+        };
+        let mut f = filter(params, x.clone());
+        let first = spread(f.ensemble());
+        let mut widest = 0.0f64;
+        for k in 0..3000 {
+            f.predict();
+            let (status, _) = f.update(&[0.05, 1.01]).unwrap();
+            assert_eq!(status, Status::Accepted, "{relaxation:?}, sample {k}");
+            for (&a, &b) in spread(f.ensemble()).iter().zip(&first) {
+                widest = widest.max(a / b);
+            }
         }
-    }
-    // Sums of squares: 1.21 is a standard deviation 1.1 times the first.
-    assert!(widest < 1.21, "a weight's spread grew {widest} times");
-    // Not vacuous: the samples did narrow some weights.
+        // Sums of squares: 1.21 is a standard deviation 1.1 times the first.
+        assert!(
+            widest < 1.21,
+            "{relaxation:?}: a weight's spread grew {widest} times"
+        );
+        let mut ratios: Vec<f64> = spread(f.ensemble())
+            .iter()
+            .zip(&first)
+            .map(|(a, b)| a / b)
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        ratios[ratios.len() / 2]
+    };
+    let (plain, relaxed) = (median_ratio(None), median_ratio(Some(0.9)));
+    // Measured: 1.4e-5 and 5.6e-4 of the first.
     assert!(
-        last.iter().zip(&first).any(|(a, b)| *a < 0.5 * b),
-        "no weight narrowed"
+        relaxed > 10.0 * plain,
+        "median spread {relaxed} relaxed against {plain} without"
     );
+}
+
+/// A finite sample far off with a huge measurement variance (a model file may carry any finite
+/// R): with a relaxation the update stays finite as without. Its sums had overflowed to ∞ and
+/// ∞ − ∞ filled every member with NaN, the step `Accepted`.
+#[test]
+fn a_relaxation_keeps_an_update_on_huge_innovations_finite() {
+    let (params, x) = family_model_long();
+    for relaxation in [None, Some(0.5f32), Some(1.0)] {
+        let mut p = params.cast::<f32>();
+        p.measurement_variance = p.measurement_variance.iter().map(|_| 1e31f32).collect();
+        p.relaxation = relaxation;
+        let mut f = filter(p, x.iter().map(|&v| v as f32).collect());
+        f.predict();
+        let result = f.update(&[3e37, 3e37]);
+        assert!(
+            matches!(result, Ok((Status::Accepted, _)) | Err(Error::Overflow)),
+            "{relaxation:?}: {result:?}"
+        );
+        let bad = f.ensemble().iter().filter(|v| !v.is_finite()).count();
+        assert_eq!(
+            bad, 0,
+            "{relaxation:?}: {bad} entries not finite after {result:?}"
+        );
+    }
 }

@@ -709,7 +709,7 @@ fn the_relaxation_is_kept_as_version_4_and_checked() {
     for (relaxation, version) in [
         (None, 3),
         (Some(0.5), VERSION),
-        (Some(1e-30), 4),
+        (Some(1e-3), 4),
         (Some(1.0), 4),
     ] {
         let bytes = encoded(relaxation).unwrap();
@@ -724,7 +724,8 @@ fn the_relaxation_is_kept_as_version_4_and_checked() {
         assert_eq!(back.rate_millihertz, params.rate_millihertz);
         assert_eq!(bits(&decoded), bits(&ensemble));
     }
-    for bad in [0.0, -0.5, 1.001, f32::NAN, f32::INFINITY] {
+    // 1e-30 would do nothing: 1 − α is 1 in f32.
+    for bad in [0.0, 1e-30, -0.5, 1.001, f32::NAN, f32::INFINITY] {
         assert_eq!(encoded(Some(bad)), Err(Error::Parameter), "{bad}");
     }
     // 0.5 written, then its last bytes made 1.5's (f32 little-endian: 0x3f000000, 0x3fc00000).
@@ -745,10 +746,18 @@ fn the_relaxation_is_kept_as_version_4_and_checked() {
     v3[4..6].copy_from_slice(&3u16.to_le_bytes());
     reseal(&mut v3);
     assert_eq!(decode(&v3, &mut decoded), Err(Error::Body));
-    // A relaxation that rounds to 0 in f32 is none: the f32 model is written as version 3.
-    let wide = Params {
-        relaxation: Some(1e-50),
-        ..params.cast::<f64>()
-    };
-    assert_eq!(wide.cast::<f32>().relaxation, None);
+    // An f64 relaxation that does nothing in f32 (1 − α rounds to 1 there) is none there: the
+    // f32 model is written as version 3.
+    for tiny in [1e-9, 1e-12] {
+        let wide = Params {
+            relaxation: Some(tiny),
+            ..params.cast::<f64>()
+        };
+        assert_eq!(wide.validate(), Ok(()));
+        let narrow = wide.cast::<f32>();
+        assert_eq!(narrow.relaxation, None, "{tiny}");
+        let mut out = vec![0u8; encoded_len(&narrow).unwrap()];
+        let len = encode(&narrow, &ensemble, &mut out).unwrap();
+        assert_eq!(read_header(&out[..len]).unwrap().version, 3, "{tiny}");
+    }
 }

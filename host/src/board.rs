@@ -26,7 +26,7 @@ pub const OTHER_RAM_BYTES: usize = 6_476;
 /// `board/size.sh --deny-over-budget` measured it: diagonal fusion (the shipped assets) and
 /// `fusion = "full"` (`make_assets --fusion full`'s synthetic model, `board/size.sh --assets`;
 /// board/README.md). Session 16 (the relaxation's branch in the update): 259,096 and 432,244,
-/// from 257,876 and 431,329; with `[filter] relaxation` 262,283.
+/// from 257,876 and 431,329; with `[filter] relaxation` 262,904.
 ///
 /// This and the other measured figures here (`OTHER_RAM_BYTES`, the two stacks) are checked
 /// against the emulated image in CI: `board/size.sh --check-figures diagonal|full` fails when

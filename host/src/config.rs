@@ -498,8 +498,15 @@ impl Config {
         }
         if !(f.relaxation.is_finite() && (0.0..=1.0).contains(&f.relaxation)) {
             return Err(format!(
-                "filter.relaxation = {}: need 0 ..= 1 (0 turns it off, 1 keeps the members' \
-                 deviations from ever shrinking)",
+                "filter.relaxation = {}: need 0 ..= 1 (0 turns it off, 1 keeps the update \
+                 from narrowing the ensemble at all)",
+                compact(f.relaxation)
+            ));
+        }
+        if f.relaxation > 0.0 && f.relaxation < MIN_RELAXATION {
+            return Err(format!(
+                "filter.relaxation = {}: too small to do anything (below {MIN_RELAXATION:e}, \
+                 1 − α rounds to 1 in an f32 model); 0 turns it off",
                 compact(f.relaxation)
             ));
         }
@@ -724,6 +731,10 @@ pub(crate) fn check_across_spaces(spaces: &[(&str, &[String])]) -> std::result::
     }
     Ok(())
 }
+
+/// The smallest relaxation a config may give besides 0: below it, 1 − α is 1 in f32 (from
+/// about 6e-8) or nearly, and the relaxation would do nothing.
+const MIN_RELAXATION: f64 = 1e-6;
 
 /// A gate must pass at least this share of the samples that fit the model (whose NIS is about
 /// χ² with M degrees of freedom): below it the filter rejects nearly every sample and the
@@ -1290,14 +1301,20 @@ mod tests {
             (
                 "[lmo]",
                 "[filter]\nrelaxation = 1.5\n\n[lmo]",
-                "filter.relaxation = 1.5: need 0 ..= 1 (0 turns it off, 1 keeps the members' \
-                 deviations from ever shrinking)",
+                "filter.relaxation = 1.5: need 0 ..= 1 (0 turns it off, 1 keeps the update \
+                 from narrowing the ensemble at all)",
+            ),
+            (
+                "[lmo]",
+                "[filter]\nrelaxation = 1e-9\n\n[lmo]",
+                "filter.relaxation = 1e-9: too small to do anything (below 1e-6, 1 − α rounds to \
+                 1 in an f32 model); 0 turns it off",
             ),
             (
                 "[lmo]",
                 "[filter]\nrelaxation = nan\n\n[lmo]",
-                "filter.relaxation = NaN: need 0 ..= 1 (0 turns it off, 1 keeps the members' \
-                 deviations from ever shrinking)",
+                "filter.relaxation = NaN: need 0 ..= 1 (0 turns it off, 1 keeps the update \
+                 from narrowing the ensemble at all)",
             ),
         ];
         for (from, to, message) in cases {
