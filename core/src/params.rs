@@ -60,8 +60,8 @@ pub struct Params<T> {
     /// only slows the update's narrowing (α = 1 stops it), so unlike a multiplicative inflation
     /// it does not widen the ensemble where the samples do not pull it in. Done on the
     /// perturbed innovations: ν_j ← α ν̄ + (1 − α) ν_j, then X ← X + K ν as without; 1 − α
-    /// must not round to 1. `None` leaves the update as it is. Written after the rate, format version 4 (FORMAT.md); a file of
-    /// version 1 to 3 has none.
+    /// must not round to 1. `None` leaves the update as it is. Written after the rate, format
+    /// version 4 (FORMAT.md); a file of version 1 to 3 has none.
     #[serde(skip)]
     pub relaxation: Option<T>,
 }

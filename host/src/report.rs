@@ -76,10 +76,10 @@ const METHOD_COLOURS: [(&str, usize); 12] = [
     ("fusion-o2", 11),
 ];
 
-/// The LMO-order figure's line of the LMO map alone, and its colour (no method's).
 /// A phase band that holds the truth on fewer of the samples than this is far too narrow: the
 /// report then names what widens the ensemble's bands (a calibrated one holds 0.95).
 const NARROW_BAND: f64 = 0.8;
+/// The LMO-order figure's line of the LMO map alone, and its colour (no method's).
 const LMO_MAP_LINE: &str = "LMO map alone (ξ^J*, eq. 33)";
 const LMO_MAP_COLOUR: RGBColor = RGBColor(0, 128, 128);
 
