@@ -532,28 +532,24 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let mut task_m = Moments::new(dt);
         let mut joint_m = Moments::new(dj);
         let mut mapped_m = Moments::new(mapped_len);
-        let mut xt = [T::ZERO; MAX_DOFS];
-        let mut xj = [T::ZERO; MAX_DOFS];
         let mut xm = [T::ZERO; MAX_DOFS];
         let (dt, mapped_len) = (dt.min(MAX_DOFS), mapped_len.min(MAX_DOFS));
         let (tw, jw) = (
             task.and_then(|g| SpaceWeights::of(layout, g)),
             joint.and_then(|g| SpaceWeights::of(layout, g)),
         );
-        // One member's outputs from its basis values for the task and joint spaces.
-        let add = |x: &[T], phi_t: &Rows<T>, phi_j: &Rows<T>, l: usize| {
+        // One member's outputs from its task and joint values.
+        let add = |x: &[T], xt: &[T; MAX_DOFS], xj: &[T; MAX_DOFS]| {
             phase.add_one(phase_of(x));
             velocity.add_one(x.get(PHASE_VELOCITY).copied().unwrap_or(T::ZERO));
-            if let Some(w) = tw {
-                w.dots(x, phi_t, l, &mut xt);
-                task_m.add(&xt);
+            if tw.is_some() {
+                task_m.add(xt);
             }
-            if let Some(w) = jw {
-                w.dots(x, phi_j, l, &mut xj);
-                joint_m.add(&xj);
+            if jw.is_some() {
+                joint_m.add(xj);
             }
             if mapped_len > 0 {
-                map_task(x, &xt, dt, &mut xm, mapped_len);
+                map_task(x, xt, dt, &mut xm, mapped_len);
                 mapped_m.add(&xm);
             }
         };
@@ -561,7 +557,7 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
             task.and_then(|g| self.bases.get(g)),
             joint.and_then(|g| self.bases.get(g)),
         );
-        with_bases(ensemble, n, tb, jb, add);
+        with_values(ensemble, n, (tb, tw), (jb, jw), add);
         let task = task_m.estimate();
         let joint = joint_m.estimate();
         let mapped = mapped_m.estimate();
@@ -606,26 +602,16 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
         let dj = joint.len().min(mapped.len());
         let mut cov: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
         let mut cov_star: Square<T> = [[T::ZERO; MAX_DOFS]; MAX_DOFS];
-        let (mut xt, mut xj, mut xm) = (
-            [T::ZERO; MAX_DOFS],
-            [T::ZERO; MAX_DOFS],
-            [T::ZERO; MAX_DOFS],
-        );
+        let mut xm = [T::ZERO; MAX_DOFS];
         let (dt, dj) = (dt.min(MAX_DOFS), dj.min(MAX_DOFS));
         let (mu, mu_star) = (joint.mean, mapped.mean);
         // The two spaces looked up once, not per member (as the estimate does).
         let (tb, tw) = (self.bases.get(tg), SpaceWeights::of(layout, tg));
         let (jb, jw) = (self.bases.get(jg), SpaceWeights::of(layout, jg));
         let (ensemble, n) = (self.buffers.ensemble(), self.n.max(1));
-        with_bases(ensemble, n, tb, jb, |x, phi_t, phi_j, l| {
-            if let Some(w) = tw {
-                w.dots(x, phi_t, l, &mut xt);
-            }
-            if let Some(w) = jw {
-                w.dots(x, phi_j, l, &mut xj);
-            }
-            map_task(x, &xt, dt, &mut xm, dj);
-            add_deviations(&mut cov, &xj, &mu, &mut cov_star, &xm, &mu_star, dj);
+        with_values(ensemble, n, (tb, tw), (jb, jw), |x, xt, xj| {
+            map_task(x, xt, dt, &mut xm, dj);
+            add_deviations(&mut cov, xj, &mu, &mut cov_star, &xm, &mu_star, dj);
         });
         let inv = T::ONE / T::from_usize(self.e.saturating_sub(1).max(1));
         for i in 0..dj {
@@ -640,46 +626,64 @@ impl<T: Real, B: Buffers<T>, R: RngCore> Filter<T, B, R> {
     }
 }
 
-/// Calls `member(x, φ_t, φ_j, l)` for every member `x` (N = `n` values each) of `ensemble`,
-/// with the task and joint bases' values at its phase (those of lane `l` of the rows). The
-/// host evaluates them `MEMBER_LANES` (16 or 8) members at a time ([`Prepared::eval_lanes`]),
-/// the board one member at a time.
+/// Calls `member(x, ξ_t, ξ_j)` for every member `x` (N = `n` values each) of `ensemble`, with
+/// the task and joint spaces' values at its phase (each space a basis and where its weights
+/// sit; zeros for a space that is not there). The host evaluates the bases `MEMBER_LANES` (16
+/// or 8) members at a time ([`Prepared::eval_lanes`]) and then each space's values for the
+/// whole group ([`SpaceWeights::dots_lanes`]), the board one member at a time: the same sums.
 #[cfg_attr(not(debug_assertions), inline(always))]
-fn with_bases<T: Real>(
+fn with_values<T: Real>(
     ensemble: &[T],
     n: usize,
-    task: Option<&Prepared<T>>,
-    joint: Option<&Prepared<T>>,
-    mut member: impl FnMut(&[T], &Rows<T>, &Rows<T>, usize),
+    task: (Option<&Prepared<T>>, Option<SpaceWeights>),
+    joint: (Option<&Prepared<T>>, Option<SpaceWeights>),
+    mut member: impl FnMut(&[T], &[T; MAX_DOFS], &[T; MAX_DOFS]),
 ) {
+    let ((tb, tw), (jb, jw)) = (task, joint);
     #[cfg(target_arch = "arm")]
     {
-        let (mut phi_t, mut phi_j) = ([[T::ZERO; 1]; MAX_BASIS], [[T::ZERO; 1]; MAX_BASIS]);
+        let (mut phi_t, mut phi_j): (Rows<T>, Rows<T>) =
+            ([[T::ZERO; 1]; MAX_BASIS], [[T::ZERO; 1]; MAX_BASIS]);
+        let (mut xt, mut xj) = ([T::ZERO; MAX_DOFS], [T::ZERO; MAX_DOFS]);
         for x in ensemble.chunks_exact(n) {
             let delta = phase_of(x);
-            if let Some(basis) = task {
+            if let Some(basis) = tb {
                 basis.eval(delta, phi_t.as_flattened_mut());
             }
-            if let Some(basis) = joint {
+            if let Some(basis) = jb {
                 basis.eval(delta, phi_j.as_flattened_mut());
             }
-            member(x, &phi_t, &phi_j, 0);
+            if let Some(w) = tw {
+                w.dots(x, &phi_t, 0, &mut xt);
+            }
+            if let Some(w) = jw {
+                w.dots(x, &phi_j, 0, &mut xj);
+            }
+            member(x, &xt, &xj);
         }
     }
     #[cfg(not(target_arch = "arm"))]
     {
-        let mut phi_t = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
-        let mut phi_j = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+        let mut phi_t: Rows<T> = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+        let mut phi_j: Rows<T> = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+        let mut xt = [[T::ZERO; MAX_DOFS]; MEMBER_LANES];
+        let mut xj = [[T::ZERO; MAX_DOFS]; MEMBER_LANES];
         for chunk in ensemble.chunks(n * MEMBER_LANES) {
             let phases = lane_phases(chunk, n);
-            if let Some(basis) = task {
+            if let Some(basis) = tb {
                 basis.eval_lanes(&phases, &mut phi_t);
             }
-            if let Some(basis) = joint {
+            if let Some(basis) = jb {
                 basis.eval_lanes(&phases, &mut phi_j);
             }
-            for (l, x) in chunk.chunks_exact(n).enumerate() {
-                member(x, &phi_t, &phi_j, l);
+            if let Some(w) = tw {
+                w.dots_lanes(chunk, n, &phi_t, &mut xt);
+            }
+            if let Some(w) = jw {
+                w.dots_lanes(chunk, n, &phi_j, &mut xj);
+            }
+            for ((x, t), j) in chunk.chunks_exact(n).zip(&xt).zip(&xj) {
+                member(x, t, j);
             }
         }
     }
@@ -784,7 +788,8 @@ type Rows<T> = [[T; 1]; MAX_BASIS];
 /// centre, two `exp`s and a division per member, chains of dependent operations) is shared by
 /// the group. Sixteen on a CPU with AVX-512: 0.93× the ur5 and 0.90× the iiwa step time of
 /// eight (session 15, AMD EPYC), for 2 KiB more of stack per space's rows (MAX_BASIS functions
-/// × 16 f32: 4 KiB; the estimate holds two, the predictions one). Eight elsewhere: one AVX2
+/// × 16 f32: 4 KiB; the estimate holds two, the predictions one; the group's values, 16 per
+/// member and space, add 1 KiB per space at sixteen f32 members). Eight elsewhere: one AVX2
 /// vector of f32 (4 → 8 took 3 % of the ur5 step's instructions); an AVX2-only build
 /// (x86-64-v3) ran 1.00× (ur5) and 0.97× (iiwa) at sixteen, not worth the stack of a target
 /// that may be small.
@@ -817,8 +822,8 @@ fn predictions_lanes<T: Real>(
     n: usize,
     m: usize,
 ) {
-    let mut phi = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
-    let mut values = [T::ZERO; MAX_DOFS];
+    let mut phi: Rows<T> = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+    let mut values = [[T::ZERO; MAX_DOFS]; MEMBER_LANES];
     for (chunk, hs) in ensemble
         .chunks(n * MEMBER_LANES)
         .zip(h.chunks_mut(m * MEMBER_LANES))
@@ -829,14 +834,10 @@ fn predictions_lanes<T: Real>(
             if let Some(basis) = bases.get(os.space) {
                 basis.eval_lanes(&phases, &mut phi);
             }
-            for (l, (x, hm)) in chunk
-                .chunks_exact(n)
-                .zip(hs.chunks_exact_mut(m))
-                .enumerate()
-            {
-                os.weights.dots(x, &phi, l, &mut values);
+            os.weights.dots_lanes(chunk, n, &phi, &mut values);
+            for (hm, v) in hs.chunks_exact_mut(m).zip(&values) {
                 let dofs = hm.iter_mut().skip(os.first).take(os.weights.dofs);
-                for (hd, &v) in dofs.zip(&values) {
+                for (hd, &v) in dofs.zip(v) {
                     *hd = v;
                 }
             }
@@ -965,6 +966,50 @@ impl SpaceWeights {
             16: [0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15]
         );
         strided_dots(weights, self.dofs, phi, l, out);
+    }
+}
+
+#[cfg(not(target_arch = "arm"))]
+impl SpaceWeights {
+    /// [`SpaceWeights::dots`] for every member of `chunk` (N = `n` values each, at most `L`):
+    /// `out[l]` from lane `l` of `phi`. The dof count is matched once for the group rather than
+    /// once per member, so that the members' sums run in one loop of their own (the same sums).
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    fn dots_lanes<T: Real, const L: usize>(
+        &self,
+        chunk: &[T],
+        n: usize,
+        phi: &[[T; L]; MAX_BASIS],
+        out: &mut [[T; MAX_DOFS]; L],
+    ) {
+        let (start, len) = (self.start, self.basis * self.dofs);
+        // One member's sums, then copied whole (`out[l]` written in place had been vectorised
+        // apart: 1.3× the instructions of the predictions). Declared once for every arm.
+        let mut v = [T::ZERO; MAX_DOFS];
+        macro_rules! by_dofs {
+            ($($d:literal)*) => {
+                match self.dofs {
+                    $($d => {
+                        const W: usize = if $d <= MAX_DOFS / 2 { MAX_DOFS / 2 } else { MAX_DOFS };
+                        for (l, (x, o)) in chunk.chunks_exact(n).zip(out.iter_mut()).enumerate() {
+                            match x.get(start..start + len) {
+                                Some(weights) => {
+                                    padded_dots::<T, $d, W, L>(weights, phi, l, &mut v);
+                                    *o = v;
+                                }
+                                None => strided_dots(&[], $d, phi, l, o),
+                            }
+                        }
+                    })*
+                    _ => {
+                        for (l, (x, o)) in chunk.chunks_exact(n).zip(out.iter_mut()).enumerate() {
+                            self.dots(x, phi, l, o);
+                        }
+                    }
+                }
+            };
+        }
+        by_dofs!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
     }
 }
 
@@ -1765,7 +1810,8 @@ mod tests {
     }
 
     /// A space's dots give each dof the sum over the functions in order, whatever the dof count
-    /// (the host's padded vectors of 8 or 16 lanes), for every lane of the basis rows.
+    /// (the host's padded vectors of 8 or 16 lanes), for every lane of the basis rows; a lane
+    /// group's dots ([`SpaceWeights::dots_lanes`]) each member's own.
     #[test]
     fn the_dots_equal_the_per_dof_sums_for_every_dof_count() {
         let basis = 9;
@@ -1782,6 +1828,25 @@ mod tests {
                     let sum =
                         (0..basis).fold(0.0f32, |acc, f| acc + phi[f][l] * x[start + f * dofs + d]);
                     assert_eq!(o.to_bits(), sum.to_bits(), "{dofs} dofs, dof {d}, lane {l}");
+                }
+            }
+            // A whole group at once: each member's sums as one member's alone, in its lane,
+            // for a full group and for a last group of fewer members.
+            let n = start + basis * dofs + 3;
+            for members in [MEMBER_LANES, 3] {
+                let chunk = values(n * members, 100 + dofs as u64, 0.0);
+                let mut out = [[f32::NAN; MAX_DOFS]; MEMBER_LANES];
+                weights.dots_lanes(&chunk, n, &phi, &mut out);
+                for (l, x) in chunk.chunks_exact(n).enumerate() {
+                    let mut one = [f32::NAN; MAX_DOFS];
+                    weights.dots(x, &phi, l, &mut one);
+                    for d in 0..dofs {
+                        assert_eq!(
+                            out[l][d].to_bits(),
+                            one[d].to_bits(),
+                            "{dofs} dofs, lane {l}"
+                        );
+                    }
                 }
             }
         }
