@@ -13,8 +13,10 @@ For each size (ur5, iiwa, handwriting) this times
 * the same step through filterpy's `EnsembleKalmanFilter` (`predict`/`update` with `fx`/`hx`
   callables, which filterpy calls once per member from Python),
 
-and prints the medians and their ratios to tandem. See bench/README.md for what is and is not
-comparable.
+and prints the medians and their ratios to tandem. tandem and numpy are timed in turn, several
+rounds of each (`--rounds`), and each ratio is the median of the rounds' own ratios: on a
+machine whose speed drifts (a shared VM can move 2x within minutes) only figures taken close
+together compare. See bench/README.md for what is and is not comparable.
 """
 
 import os
@@ -509,7 +511,12 @@ def main():
                     default=[s.name for s in SIZES])
     ap.add_argument("--no-tandem", action="store_true", help="skip cargo (no ratios)")
     ap.add_argument("--no-filterpy", action="store_true", help="skip filterpy")
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="rounds of tandem then numpy f32 and f64 per size, back to back; the "
+                    "ratios are the medians of the rounds' own ratios (default 5)")
     args = ap.parse_args()
+    if args.rounds < 1:
+        raise SystemExit("--rounds must be at least 1")
     use_filterpy = not args.no_filterpy
     if use_filterpy and EnsembleKalmanFilter is None:
         raise SystemExit("filterpy is not installed: python3 -m pip install -r "
@@ -521,7 +528,8 @@ def main():
           + f"; OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
           f"{os.cpu_count()} CPUs; load average {load_before[0]:.2f}")
     print(f"medians: tandem over {args.tandem_steps} steps, numpy over {args.steps}, "
-          f"filterpy over {args.filterpy_steps}\n")
+          f"filterpy over {args.filterpy_steps}; tandem and numpy in {args.rounds} rounds, "
+          "the median round shown\n")
 
     rows, notes = [], []
     for size in (s for s in SIZES if s.name in args.sizes):
@@ -531,17 +539,33 @@ def main():
         if use_filterpy:
             self_check(problem)
         row = {"size": size, "n": lay.n, "e": lay.e, "m": lay.m}
-        if not args.no_tandem:
-            t = time_tandem(size.name, size.members, args.tandem_steps)
-            row["tandem"] = t["step_us"]
-            theirs = (t["n"], t["e"], t["m"])
-            if theirs != (lay.n, lay.e, lay.m):
-                notes.append(f"{size.name}: tandem's model has N, E, M = {theirs}, the script "
-                             f"uses {(lay.n, lay.e, lay.m)}: the columns are NOT like for like")
-            if t.get("scalar") != "f32":
-                notes.append(f"{size.name}: tandem timed {t.get('scalar')}, not f32")
-        row["np32"] = time_numpy(problem, np.float32, args.steps)
-        row["np64"] = time_numpy(problem, np.float64, args.steps)
+        # Each round: tandem, then numpy in both precisions, back to back, so that a round's
+        # ratios compare figures the machine gave at about the same time.
+        rounds = []
+        for _ in range(args.rounds):
+            r = {}
+            if not args.no_tandem:
+                t = time_tandem(size.name, size.members, args.tandem_steps)
+                r["tandem"] = t["step_us"]
+                theirs = (t["n"], t["e"], t["m"])
+                if theirs != (lay.n, lay.e, lay.m) and not rounds:
+                    notes.append(f"{size.name}: tandem's model has N, E, M = {theirs}, the "
+                                 f"script uses {(lay.n, lay.e, lay.m)}: the columns are NOT "
+                                 "like for like")
+                if t.get("scalar") != "f32" and not rounds:
+                    notes.append(f"{size.name}: tandem timed {t.get('scalar')}, not f32")
+            r["np32"] = time_numpy(problem, np.float32, args.steps)
+            r["np64"] = time_numpy(problem, np.float64, args.steps)
+            rounds.append(r)
+        for key in ("tandem", "np32", "np64"):
+            if key in rounds[0]:
+                row[key] = statistics.median(r[key] for r in rounds)
+                row[f"{key}_best"] = min(r[key] for r in rounds)
+        if "tandem" in row:
+            for key in ("np32", "np64"):
+                per_round = [r[key] / r["tandem"] for r in rounds]
+                row[f"{key}_ratio"] = statistics.median(per_round)
+                row[f"{key}_range"] = (min(per_round), max(per_round))
         row["fp"] = time_filterpy(problem, args.filterpy_steps) if use_filterpy else None
         rows.append(row)
         print(" done", flush=True)
@@ -550,20 +574,32 @@ def main():
     print()
     head = (f"{'size':<12} {'N':>4} {'E':>4} {'M':>2} {'tandem f32 µs':>14} "
             f"{'numpy f32 µs':>13} {'numpy f64 µs':>13} {'filterpy µs':>12} "
-            f"{'np32/tandem':>12} {'np64/tandem':>12} {'filterpy/tandem':>16}")
+            f"{'np32/tandem':>12} {'(rounds)':>13} {'np64/tandem':>12} "
+            f"{'filterpy/tandem':>16}")
     print(head)
     print("-" * len(head))
     for r in rows:
         t = r.get("tandem")
-
-        def ratio(v):
-            return None if (t is None or v is None) else v / t
-
+        spread = r.get("np32_range")
+        spread = f"{spread[0]:.1f}–{spread[1]:.1f}" if spread else "–"
+        fp = None if (t is None or r["fp"] is None) else r["fp"] / t
         print(f"{r['size'].name:<12} {r['n']:>4} {r['e']:>4} {r['m']:>2} {fmt(t, 14, 2)} "
               f"{fmt(r['np32'], 13)} {fmt(r['np64'], 13)} {fmt(r['fp'], 12, 0)} "
-              f"{fmt(ratio(r['np32']), 12)} {fmt(ratio(r['np64']), 12)} "
-              f"{fmt(ratio(r['fp']), 16, 0)}")
+              f"{fmt(r.get('np32_ratio'), 12)} {spread:>13} {fmt(r.get('np64_ratio'), 12)} "
+              f"{fmt(fp, 16, 0)}")
     print()
+    print("np32/tandem and np64/tandem: the median of the rounds' own ratios, (rounds) the "
+          "lowest and highest of np32's;\nfilterpy/tandem: filterpy's one run over the median "
+          "tandem figure.")
+    if not args.no_tandem:
+        # Each side's fastest round: what the machine gives with nothing in the way, which on
+        # a machine that slows down now and then is the steadier figure of the two.
+        print("\nfastest rounds:")
+        for r in rows:
+            print(f"  {r['size'].name:<12} tandem {r['tandem_best']:.2f} µs, numpy f32 "
+                  f"{r['np32_best']:.1f} µs, f64 {r['np64_best']:.1f} µs: "
+                  f"np32/tandem {r['np32_best'] / r['tandem_best']:.1f}, "
+                  f"np64/tandem {r['np64_best'] / r['tandem_best']:.1f}")
     if not args.no_tandem and not notes:
         print("N, E, M of every tandem model match the script's sizes.")
     for n in notes:

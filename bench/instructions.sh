@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Instructions per filter step on the host, counted by valgrind's callgrind: the same figure on
+# every run, where times on a shared VM move by 2x within minutes (session 17's machine). Use it
+# to compare two builds of a change that keeps the results; it says nothing of how fast those
+# instructions run (cache misses, dependency chains), so confirm with bench/ab.sh when the
+# machine allows.
+#
+#   bench/instructions.sh [--bin BUILD] [SIZE...]
+#       SIZE: ur5, iiwa (at E = 140, the size of issue 7's target), handwriting, or a config
+#       file; default ur5 iiwa handwriting. BUILD: a tandem binary, default
+#       target/release/tandem (built when missing).
+#
+# Counts what `tandem bench --steps 2000` runs inside `Filter::step_masked` (predict, update and
+# outputs of every step; not the training before them) and divides by the 2000 steps.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=target/release/tandem
+if [ "${1:-}" = "--bin" ]; then
+    bin=$2
+    shift 2
+fi
+if ! command -v valgrind > /dev/null; then
+    echo "valgrind is not installed (apt-get install valgrind)" >&2
+    exit 2
+fi
+if [ "$bin" = target/release/tandem ] && [ ! -x "$bin" ]; then
+    cargo build --release -q -p tandem-host
+fi
+sizes=("$@")
+[ ${#sizes[@]} -gt 0 ] || sizes=(ur5 iiwa handwriting)
+steps=2000
+for size in "${sizes[@]}"; do
+    extra=()
+    [ "$size" = iiwa ] && extra=(--ensemble 140)
+    out=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null \
+        '--toggle-collect=*Filter*step_masked*' \
+        "$bin" bench --config "$size" --steps "$steps" "${extra[@]}" 2>&1) || {
+        echo "$out" >&2
+        exit 1
+    }
+    total=$(sed -nE 's/.*Collected : ([0-9]+).*/\1/p' <<< "$out")
+    shape=$(sed -nE 's/^(N = [0-9]+, E = [0-9]+, M = [0-9]+, f[0-9]+):.*/\1/p' <<< "$out")
+    if [ -z "$total" ] || [ "$total" = 0 ]; then
+        echo "$size: callgrind counted nothing inside Filter::step_masked (inlined away?)" >&2
+        exit 1
+    fi
+    printf '%-12s %s: %s instructions per step\n' "$size" "$shape" "$((total / steps))"
+done
