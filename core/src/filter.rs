@@ -664,23 +664,24 @@ fn with_values<T: Real>(
     }
     #[cfg(not(target_arch = "arm"))]
     {
-        let mut phi_t: Rows<T> = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
-        let mut phi_j: Rows<T> = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
+        // One set of rows for both spaces' basis values, each space's taken before the next
+        // space's go in (4 KiB less of stack at sixteen f32 members than a set per space).
+        let mut phi: Rows<T> = [[T::ZERO; MEMBER_LANES]; MAX_BASIS];
         let mut xt = [[T::ZERO; MAX_DOFS]; MEMBER_LANES];
         let mut xj = [[T::ZERO; MAX_DOFS]; MEMBER_LANES];
         for chunk in ensemble.chunks(n * MEMBER_LANES) {
             let phases = lane_phases(chunk, n);
-            if let Some(basis) = tb {
-                basis.eval_lanes(&phases, &mut phi_t);
-            }
-            if let Some(basis) = jb {
-                basis.eval_lanes(&phases, &mut phi_j);
-            }
-            if let Some(w) = tw {
-                w.dots_lanes(chunk, n, &phi_t, &mut xt);
-            }
-            if let Some(w) = jw {
-                w.dots_lanes(chunk, n, &phi_j, &mut xj);
+            for ((basis, weights), values) in
+                [(tb, tw), (jb, jw)].into_iter().zip([&mut xt, &mut xj])
+            {
+                let Some(w) = weights else {
+                    continue;
+                };
+                match basis {
+                    Some(basis) => basis.eval_lanes(&phases, &mut phi),
+                    None => phi = [[T::ZERO; MEMBER_LANES]; MAX_BASIS],
+                }
+                w.dots_lanes(chunk, n, &phi, values);
             }
             for ((x, t), j) in chunk.chunks_exact(n).zip(&xt).zip(&xj) {
                 member(x, t, j);
@@ -982,25 +983,15 @@ impl SpaceWeights {
         phi: &[[T; L]; MAX_BASIS],
         out: &mut [[T; MAX_DOFS]; L],
     ) {
+        // Each arm one call (an unoptimised build keeps every arm's locals in the frame: 16
+        // loops' worth had taken the host's stack test past its bound).
         let (start, len) = (self.start, self.basis * self.dofs);
-        // One member's sums, then copied whole (`out[l]` written in place had been vectorised
-        // apart: 1.3× the instructions of the predictions). Declared once for every arm.
-        let mut v = [T::ZERO; MAX_DOFS];
         macro_rules! by_dofs {
             ($($d:literal)*) => {
                 match self.dofs {
-                    $($d => {
-                        const W: usize = if $d <= MAX_DOFS / 2 { MAX_DOFS / 2 } else { MAX_DOFS };
-                        for (l, (x, o)) in chunk.chunks_exact(n).zip(out.iter_mut()).enumerate() {
-                            match x.get(start..start + len) {
-                                Some(weights) => {
-                                    padded_dots::<T, $d, W, L>(weights, phi, l, &mut v);
-                                    *o = v;
-                                }
-                                None => strided_dots(&[], $d, phi, l, o),
-                            }
-                        }
-                    })*
+                    $($d => group_dots::<T, $d, { if $d <= MAX_DOFS / 2 { MAX_DOFS / 2 } else { MAX_DOFS } }, L>(
+                        chunk, n, start..start + len, phi, out,
+                    ),)*
                     _ => {
                         for (l, (x, o)) in chunk.chunks_exact(n).zip(out.iter_mut()).enumerate() {
                             self.dots(x, phi, l, o);
@@ -1013,6 +1004,30 @@ impl SpaceWeights {
     }
 }
 
+/// [`SpaceWeights::dots_lanes`] for a space of `D` dofs whose weights are at `weights` in each
+/// member: [`padded_dots`] member by member.
+#[cfg(not(target_arch = "arm"))]
+#[cfg_attr(not(debug_assertions), inline(always))]
+fn group_dots<T: Real, const D: usize, const W: usize, const L: usize>(
+    chunk: &[T],
+    n: usize,
+    weights: core::ops::Range<usize>,
+    phi: &[[T; L]; MAX_BASIS],
+    out: &mut [[T; MAX_DOFS]; L],
+) {
+    // One member's sums, then copied whole (`out[l]` written in place had been vectorised
+    // apart: 1.3× the instructions of the predictions).
+    let mut v = [T::ZERO; MAX_DOFS];
+    for (l, (x, o)) in chunk.chunks_exact(n).zip(out.iter_mut()).enumerate() {
+        match x.get(weights.clone()) {
+            Some(w) => {
+                padded_dots::<T, D, W, L>(w, phi, l, &mut v);
+                *o = v;
+            }
+            None => strided_dots(&[], D, phi, l, o),
+        }
+    }
+}
 /// The host's [`SpaceWeights::dots`] for a space of `D` dofs: the sums side by side in one
 /// vector of `W` (8 or 16) lanes, each function's `D` weights padded with zeros, and all `W`
 /// stored at once. The moments and the task map load `out` a whole vector at a time; stored in

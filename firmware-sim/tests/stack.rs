@@ -16,8 +16,11 @@ use tandem_firmware_sim::replay::{Impairments, ManualClock};
 /// bound cannot be set lower than 16 KiB (it had read 8 KiB, which checked the same); the loop
 /// runs within it with 8 or 16 members side by side (tandem-core's `MEMBER_LANES`) at
 /// 984361b, where 4f42cad (16 members, before the cross-covariance took the head maximum) had
-/// needed more than 26 KiB (28 KiB ran). The board image, one member at a time, measures its
-/// own high-water mark (6.2 KiB). All include the test harness's own use of the thread.
+/// needed more than 26 KiB (28 KiB ran). Session 17's group dots (0bae417) broke both bounds
+/// at 16 members (tried on an AVX2 host with the count forced to 16); with the two spaces'
+/// basis values in one set of rows it fits both again (36 KiB unoptimised does not). The board
+/// image, one member at a time, measures its own high-water mark (6.2 KiB). All include the
+/// test harness's own use of the thread.
 const STACK_BOUND: usize = if cfg!(debug_assertions) {
     40 * 1024
 } else {
