@@ -529,7 +529,7 @@ def main():
           f"{os.cpu_count()} CPUs; load average {load_before[0]:.2f}")
     print(f"medians: tandem over {args.tandem_steps} steps, numpy over {args.steps}, "
           f"filterpy over {args.filterpy_steps}; tandem and numpy in {args.rounds} rounds, "
-          "the median round shown\n")
+          "each of their columns the median over the rounds\n")
 
     rows, notes = [], []
     for size in (s for s in SIZES if s.name in args.sizes):
@@ -588,10 +588,11 @@ def main():
               f"{fmt(r.get('np32_ratio'), 12)} {spread:>13} {fmt(r.get('np64_ratio'), 12)} "
               f"{fmt(fp, 16, 0)}")
     print()
-    print("np32/tandem and np64/tandem: the median of the rounds' own ratios, (rounds) the "
-          "lowest and highest of np32's;\nfilterpy/tandem: filterpy's one run over the median "
-          "tandem figure.")
     if not args.no_tandem:
+        print("np32/tandem and np64/tandem: the median of the rounds' own ratios (not the "
+              "ratio of the columns' medians), (rounds) the lowest and highest of np32's"
+              + (";\nfilterpy/tandem: filterpy's one run over the median tandem figure."
+                 if use_filterpy else "."))
         # Each side's fastest round: what the machine gives with nothing in the way, which on
         # a machine that slows down now and then is the steadier figure of the two.
         print("\nfastest rounds:")

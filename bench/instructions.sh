@@ -6,35 +6,52 @@
 # machine allows.
 #
 #   bench/instructions.sh [--bin BUILD] [SIZE...]
-#       SIZE: ur5, iiwa (at E = 140, the size of issue 7's target), handwriting, or a config
-#       file; default ur5 iiwa handwriting. BUILD: a tandem binary, default
-#       target/release/tandem (built when missing).
+#       SIZE: ur5, iiwa (at E = 140, the size of issue 7's target), handwriting (at its
+#       config's E = 80; bench/compare.py times it at 100), or a config file; default ur5
+#       iiwa handwriting. BUILD: a tandem binary; without one the workspace's release build,
+#       brought up to date first (cargo build --release, which does nothing when it is).
 #
 # Counts what `tandem bench --steps 2000` runs inside `Filter::step_masked` (predict, update and
 # outputs of every step; not the training before them) and divides by the 2000 steps.
 set -euo pipefail
-cd "$(dirname "$0")/.."
-bin=target/release/tandem
+root=$(cd "$(dirname "$0")/.." && pwd)
+bin=
 if [ "${1:-}" = "--bin" ]; then
-    bin=$2
+    if [ $# -lt 2 ]; then
+        echo "--bin needs a tandem binary" >&2
+        exit 2
+    fi
+    # Paths as the caller gave them, before the cd below.
+    bin=$(cd "$(dirname "$2")" && pwd)/$(basename "$2")
     shift 2
 fi
+sizes=()
+for size in "$@"; do
+    # A config file named relative to the caller's directory (the built-in names stay as they
+    # are).
+    if [ -f "$size" ]; then
+        size=$(cd "$(dirname "$size")" && pwd)/$(basename "$size")
+    fi
+    sizes+=("$size")
+done
+[ ${#sizes[@]} -gt 0 ] || sizes=(ur5 iiwa handwriting)
 if ! command -v valgrind > /dev/null; then
     echo "valgrind is not installed (apt-get install valgrind)" >&2
     exit 2
 fi
-if [ "$bin" = target/release/tandem ] && [ ! -x "$bin" ]; then
+cd "$root"
+if [ -z "$bin" ]; then
     cargo build --release -q -p tandem-host
+    bin=${CARGO_TARGET_DIR:-target}/release/tandem
 fi
-sizes=("$@")
-[ ${#sizes[@]} -gt 0 ] || sizes=(ur5 iiwa handwriting)
 steps=2000
 for size in "${sizes[@]}"; do
-    extra=()
-    [ "$size" = iiwa ] && extra=(--ensemble 140)
+    ensemble=()
+    [ "$size" = iiwa ] && ensemble=(--ensemble 140)
+    # ${a[@]+...}: an empty array under `set -u` on bash before 4.4.
     out=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null \
         '--toggle-collect=*Filter*step_masked*' \
-        "$bin" bench --config "$size" --steps "$steps" "${extra[@]}" 2>&1) || {
+        "$bin" bench --config "$size" --steps "$steps" ${ensemble[@]+"${ensemble[@]}"} 2>&1) || {
         echo "$out" >&2
         exit 1
     }
@@ -44,5 +61,5 @@ for size in "${sizes[@]}"; do
         echo "$size: callgrind counted nothing inside Filter::step_masked (inlined away?)" >&2
         exit 1
     fi
-    printf '%-12s %s: %s instructions per step\n' "$size" "$shape" "$((total / steps))"
+    printf '%-12s %s: %s instructions per step\n' "$(basename "$size")" "$shape" "$((total / steps))"
 done

@@ -1028,6 +1028,7 @@ fn group_dots<T: Real, const D: usize, const W: usize, const L: usize>(
         }
     }
 }
+
 /// The host's [`SpaceWeights::dots`] for a space of `D` dofs: the sums side by side in one
 /// vector of `W` (8 or 16) lanes, each function's `D` weights padded with zeros, and all `W`
 /// stored at once. The moments and the task map load `out` a whole vector at a time; stored in

@@ -186,9 +186,20 @@ fn the_fused_output_of_a_step_is_the_fusion_of_its_two_joint_estimates() {
         },
         31,
     );
-    for fusion in [Fusion::Diagonal, Fusion::Full] {
+    // The family's layout, and one whose task and joint spaces have bases of their own
+    // (other counts and widths): the outputs must take each space's values at its own basis.
+    let distinct = layout(
+        &[
+            space(Role::Observed, 2, 9, 0.01),
+            space(Role::Task, 1, 5, 0.03),
+            space(Role::Joint, 2, 11, 0.015),
+        ],
+        2,
+    );
+    let cases = [Fusion::Diagonal, Fusion::Full].map(|f| (f, family_layout(2)));
+    for (fusion, lay) in cases.into_iter().chain([(Fusion::Diagonal, distinct)]) {
         settings.fusion = fusion;
-        let (params, ensemble) = model_of(&family_layout(2), &train_demos, &settings);
+        let (params, ensemble) = model_of(&lay, &train_demos, &settings);
         let mut f = filter(params, ensemble);
         for (k, y) in ys.iter().enumerate() {
             let out = f.step(Some(y)).unwrap();
