@@ -458,12 +458,24 @@ fn eval_gives_each_methods_spread_over_filter_seeds() {
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let text = stdout(&out);
     // The main table is the config's seed's (but for its step times), the spread follows it.
+    // The step column is right-aligned: a time with one digit more takes one space of its
+    // padding, so the padding goes with the time (on session 17's slower machine one run gave
+    // a method a step time one digit wider than the other run did).
     let without_times = |t: &str| -> Vec<String> {
         t.lines()
             .take_while(|l| !l.starts_with("(task MAE"))
-            .map(|l| l.rsplit_once(' ').map_or(l, |(head, _)| head).to_string())
+            .map(|l| {
+                l.rsplit_once(' ')
+                    .map_or(l, |(head, _)| head)
+                    .trim_end()
+                    .to_string()
+            })
             .collect()
     };
+    assert_eq!(
+        without_times("ip-task   0.0603    98.61"),
+        without_times("ip-task   0.0603   101.20")
+    );
     assert_eq!(without_times(&text), without_times(&stdout(&once)));
     assert!(
         text.contains("over 3 filter seeds (7 to 9; the data the same)"),
