@@ -789,8 +789,9 @@ type Rows<T> = [[T; 1]; MAX_BASIS];
 /// centre, two `exp`s and a division per member, chains of dependent operations) is shared by
 /// the group. Sixteen on a CPU with AVX-512: 0.93× the ur5 and 0.90× the iiwa step time of
 /// eight (session 15, AMD EPYC), for 2 KiB more of stack per space's rows (MAX_BASIS functions
-/// × 16 f32: 4 KiB; the estimate holds two, the predictions one; the group's values, 16 per
-/// member and space, add 1 KiB per space at sixteen f32 members). Eight elsewhere: one AVX2
+/// × 16 f32: 4 KiB; the estimate and the predictions hold one each, the estimate's shared by
+/// its two spaces; the group's values, 16 per member and space, add 1 KiB per space at sixteen
+/// f32 members). Eight elsewhere: one AVX2
 /// vector of f32 (4 → 8 took 3 % of the ur5 step's instructions); an AVX2-only build
 /// (x86-64-v3) ran 1.00× (ur5) and 0.97× (iiwa) at sixteen, not worth the stack of a target
 /// that may be small.
@@ -926,9 +927,7 @@ impl SpaceWeights {
                     $($d if weights.len() == $d * self.basis => {
                         #[cfg(not(target_arch = "arm"))]
                         {
-                            const W: usize =
-                                if $d <= MAX_DOFS / 2 { MAX_DOFS / 2 } else { MAX_DOFS };
-                            padded_dots::<T, $d, W, L>(weights, phi, l, out);
+                            padded_dots::<T, $d, { padded_width($d) }, L>(weights, phi, l, out);
                         }
                         #[cfg(target_arch = "arm")]
                         {
@@ -989,7 +988,7 @@ impl SpaceWeights {
         macro_rules! by_dofs {
             ($($d:literal)*) => {
                 match self.dofs {
-                    $($d => group_dots::<T, $d, { if $d <= MAX_DOFS / 2 { MAX_DOFS / 2 } else { MAX_DOFS } }, L>(
+                    $($d => group_dots::<T, $d, { padded_width($d) }, L>(
                         chunk, n, start..start + len, phi, out,
                     ),)*
                     _ => {
@@ -1026,6 +1025,18 @@ fn group_dots<T: Real, const D: usize, const W: usize, const L: usize>(
             }
             None => strided_dots(&[], D, phi, l, o),
         }
+    }
+}
+
+/// The lanes of [`padded_dots`]' sums for a space of `dofs` dofs: one AVX2 vector of f32 (half
+/// of `MAX_DOFS`) when that holds them, else `MAX_DOFS`. Shared by the one-member and the group
+/// dots, so that both take the same width.
+#[cfg(not(target_arch = "arm"))]
+const fn padded_width(dofs: usize) -> usize {
+    if dofs <= MAX_DOFS / 2 {
+        MAX_DOFS / 2
+    } else {
+        MAX_DOFS
     }
 }
 
